@@ -1,0 +1,135 @@
+"""Per-bridge contact-line state machine (contact angle hysteresis).
+
+A bridge's state is its volume V, gap S, filling angle beta, contact angle
+theta and mode (ADVANCING = +1, PINNED = 0, RECEDING = -1). The rules are
+those of the model paper (eqs. for beta_dot, theta_dot and P, section
+"Network model"):
+
+- advancing (theta = theta_a): the contact line slides outward as V grows,
+  beta = beta(V, S, theta_a), P = P(V, S, theta_a);
+- pinned (theta_r < theta < theta_a): beta frozen, theta = theta(V, S, beta),
+  P = P~(V, S, beta);
+- receding (theta = theta_r): slides inward as V shrinks, P = P(V, S, theta_r).
+
+They are implemented as a *return mapping* (as in plasticity): from the
+committed state, the trial is always the pinned bridge with the old beta;
+if its contact angle leaves [theta_r, theta_a] the contact line slides and
+theta is returned to the violated bound. This one rule gives all four
+transitions of the paper (advancing -> pinned when V starts to shrink,
+pinned -> advancing at theta_a, pinned -> receding at theta_r, receding ->
+pinned when V starts to grow), keeps theta inside [theta_r, theta_a] by
+construction, and with theta_r = theta_a reduces to the single-valued
+P(V, S, theta). Because it depends on V only through the trial, it is a pure
+function of V given the committed state, which is what multi-stage time
+integrators need (evaluate at every stage, commit on step acceptance).
+
+Unequal beads enter through the Derjaguin factor xi = R_c / R0 (R_c = 2 R1
+R2 / (R1 + R2)): P(V, S) = P0(V / xi^3, S / xi) / xi, angles unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pendular._jit import jit
+from pendular.bridge import tables as _t
+
+ADVANCING = 1
+PINNED = 0
+RECEDING = -1
+
+#: Status codes returned by the kernels (0 = ok). Nonzero codes come from the table lookups.
+OK = 0
+
+
+@jit
+def initial_state(tab, V, S, xi, theta):
+    """State of a sliding bridge with contact angle ``theta`` [rad]: (beta [rad], P [gamma/R0], status)."""
+    inv = 1.0 / xi
+    P0, beta, status = _t.sliding_lookup(tab, V * inv * inv * inv, S * inv, theta)
+    return beta, P0 * inv, status
+
+
+@jit
+def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
+    """Return-mapping update of one bridge to the new volume ``V``.
+
+    Parameters: table ``tab`` (``BridgeTable``), volume V [R0^3], gap S [R0],
+    Derjaguin factor xi, committed filling angle ``beta_old`` and contact angle
+    ``theta_old`` [rad] (the latter only seeds the Newton inversion), receding
+    and advancing angles [rad].
+
+    Returns ``(mode, beta, theta, P, status)``; status 0 means success, any
+    other value is a table status (out of domain) and the other outputs must
+    not be used.
+    """
+    inv = 1.0 / xi
+    V0 = V * inv * inv * inv
+    S0 = S * inv
+    theta_t, P_t, status = _t.pinned_lookup(tab, V0, S0, beta_old, theta_old)
+    # A trial angle beyond the table's theta range is flagged by the lookup
+    # (status ABOVE/BELOW) with theta_t clamped to that edge: it is outside
+    # [theta_r, theta_a] in the same direction, so the slide below handles it.
+    if status == _t.THETA_ABOVE or (status == OK and theta_t > theta_a):
+        P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta_a)
+        return ADVANCING, beta, theta_a, P0 * inv, status
+    if status == _t.THETA_BELOW or (status == OK and theta_t < theta_r):
+        P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta_r)
+        return RECEDING, beta, theta_r, P0 * inv, status
+    return PINNED, beta_old, theta_t, P_t * inv, status
+
+
+@jit
+def _drive(tab, volumes, S, xi, theta_r, theta_a, beta0, theta0, mode_out, beta_out, theta_out,
+           P_out, status_out):
+    beta = beta0
+    theta = theta0
+    for k in range(volumes.shape[0]):
+        mode, b, th, P, st = trial_state(tab, volumes[k], S, xi, beta, theta, theta_r, theta_a)
+        status_out[k] = st
+        if st != OK:
+            return k
+        beta = b
+        theta = th
+        mode_out[k] = mode
+        beta_out[k] = b
+        theta_out[k] = th
+        P_out[k] = P
+    return volumes.shape[0]
+
+
+def drive_bridge(tab, volumes, S=0.0, xi=1.0, *, theta_r, theta_a, theta0=None):
+    """Drive one bridge through a prescribed volume history.
+
+    ``volumes``: (n,) array [R0^3], the first entry is the initial state, a
+    sliding bridge at ``theta0`` (default ``theta_a``, as a freshly formed
+    bridge). Returns a dict of (n,) arrays: V, P, beta, theta, mode.
+    Raises :class:`~pendular.errors.DomainError` if the history leaves the table.
+    """
+    from pendular.errors import DomainError, check_range
+
+    volumes = np.ascontiguousarray(volumes, dtype=np.float64)
+    if volumes.ndim != 1 or volumes.size == 0:
+        raise DomainError("volumes must be a non-empty 1-d array")
+    if not np.all(np.isfinite(volumes)) or np.any(volumes <= 0):
+        bad = volumes[~(np.isfinite(volumes) & (volumes > 0))][0]
+        raise DomainError(f"volume V = {bad!r} is outside the allowed range (0, inf) R0^3")
+    check_range("theta_r", theta_r, 0.0, np.pi / 2, unit="rad")
+    check_range("theta_a", theta_a, theta_r, np.pi / 2, unit="rad")
+    theta0 = theta_a if theta0 is None else check_range("theta0", theta0, theta_r, theta_a, unit="rad")
+    beta0, _, st = initial_state(tab, volumes[0], S, xi, theta0)
+    if st != OK:
+        raise DomainError(f"no bridge in the table for V = {volumes[0]:g}, S = {S:g}, "
+                          f"theta = {np.degrees(theta0):g} deg (status {st})")
+    n = volumes.size
+    mode = np.empty(n, np.int8)
+    beta = np.empty(n)
+    theta = np.empty(n)
+    P = np.empty(n)
+    status = np.zeros(n, np.int64)
+    done = _drive(tab, volumes, float(S), float(xi), float(theta_r), float(theta_a), beta0, theta0,
+                  mode, beta, theta, P, status)
+    if done < n:
+        raise DomainError(f"the volume history left the bridge table at step {done}: "
+                          f"V = {volumes[done]:g}, S = {S:g} (status {status[done]})")
+    return {"V": volumes, "P": P, "beta": beta, "theta": theta, "mode": mode}
