@@ -1,7 +1,7 @@
 """The ``pendular`` command line interface.
 
 Every command accepts ``--help``. Errors in the input print one line to
-stderr and exit with status 2 (click's usage-error convention), no traceback.
+stderr and exit with status 2, no traceback.
 Angles on the command line are in degrees; everything else is in the
 package's units (lengths R0, volumes R0^3, pressures gamma/R0) unless an
 option says SI.
@@ -20,6 +20,12 @@ from pendular import __version__
 from pendular.errors import PendularError
 
 
+class InputError(click.ClickException):
+    """A bad input: printed as one ``Error: ...`` line on stderr, exit status 2."""
+
+    exit_code = 2
+
+
 def user_errors(fn):
     """Turn pendular's input errors into one-line click errors (exit status 2, no traceback)."""
 
@@ -28,7 +34,7 @@ def user_errors(fn):
         try:
             return fn(*args, **kwargs)
         except (PendularError, ValueError) as exc:
-            raise click.UsageError(str(exc)) from None
+            raise InputError(str(exc)) from None
 
     return wrapper
 
