@@ -1,0 +1,143 @@
+"""Results of a network run as an xarray Dataset in netCDF-4 (HDF5) files.
+
+Layout (dimensions):
+
+- ``time``: the log-spaced output grid (T0); every time series lives on it.
+- ``pdf_time`` x ``volume_bin``: volume PDFs and the mean contact angle per
+  volume bin at selected times; bin edges in ``volume_edge``.
+- ``time`` x ``initial_bin``: mean volume of the bridges grouped by their
+  volume at t = 0 (the paper's binned relaxation curves).
+- ``bridge`` (optional): the final per-bridge state.
+
+Every variable carries ``units`` and ``long_name``. The Dataset attributes hold
+the full configuration as TOML (``config_toml``), the seed, the package
+version, D_e and tau_e, wall time and right-hand-side evaluations, so any
+figure can be redrawn from the file alone. Files open directly with
+``xarray.open_dataset(path, engine="h5netcdf")``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from pendular.errors import ConfigError, DomainError
+
+__all__ = ["VARIABLES", "make_dataset", "write_results", "open_results", "ENGINE"]
+
+ENGINE = "h5netcdf"
+
+VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
+    # name: (dims, units, long_name)
+    "time": (("time",), "T0", "time"),
+    "mean_V": (("time",), "R0^3", "mean bridge volume <V>"),
+    "mean_P": (("time",), "gamma/R0", "mean capillary pressure <P>"),
+    "sigma_v2": (("time",), "R0^6", "variance of bridge volumes sigma_v^2"),
+    "sigma_p2": (("time",), "gamma^2/R0^2", "variance of capillary pressures sigma_p^2"),
+    "total_volume": (("time",), "R0^3", "total liquid volume"),
+    "volume_drift": (("time",), "1", "relative change of total volume since t = 0"),
+    "fraction_advancing": (("time",), "1", "fraction of bridges advancing"),
+    "fraction_pinned": (("time",), "1", "fraction of bridges pinned"),
+    "fraction_receding": (("time",), "1", "fraction of bridges receding"),
+    "min_V": (("time",), "R0^3", "smallest bridge volume"),
+    "max_V": (("time",), "R0^3", "largest bridge volume"),
+    "binned_mean_V": (("time", "initial_bin"), "R0^3",
+                      "mean volume of the bridges in each initial-volume bin"),
+    "initial_bin_lo": (("initial_bin",), "R0^3", "lower edge of the initial-volume bin"),
+    "initial_bin_hi": (("initial_bin",), "R0^3", "upper edge of the initial-volume bin"),
+    "initial_bin_count": (("initial_bin",), "1", "bridges in the initial-volume bin"),
+    "pdf_time": (("pdf_time",), "T0", "time of the volume PDF"),
+    "volume": (("volume_bin",), "R0^3", "bridge volume (bin centre)"),
+    "volume_edge": (("volume_edge",), "R0^3", "bridge volume bin edges"),
+    "volume_pdf": (("pdf_time", "volume_bin"), "R0^-3", "probability density of bridge volumes"),
+    "mean_theta": (("pdf_time", "volume_bin"), "rad",
+                   "mean contact angle of the bridges in the volume bin (NaN-free: empty bins = -1)"),
+    "V": (("bridge",), "R0^3", "final bridge volume"),
+    "beta": (("bridge",), "rad", "final filling angle"),
+    "theta": (("bridge",), "rad", "final contact angle"),
+    "mode": (("bridge",), "1", "final contact-line mode (+1 advancing, 0 pinned, -1 receding)"),
+}
+"""Known variables: dimensions, units, long names. Other names are accepted with given attrs."""
+
+_COORDS = ("time", "pdf_time", "volume")
+
+
+def _attr_value(key: str, v: Any) -> Any:
+    """netCDF attributes take numbers, strings and 1-D arrays; bools become 0/1."""
+    if isinstance(v, bool) or isinstance(v, np.bool_):
+        return int(v)
+    if isinstance(v, (int, float, str, np.integer, np.floating)):
+        return v
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return np.asarray(v)
+    raise ConfigError(f"result attribute {key} = {v!r} is not a number, string or array")
+
+
+def make_dataset(data: Mapping[str, Any], attrs: Mapping[str, Any] | None = None,
+                 extra_meta: Mapping[str, tuple[tuple[str, ...], str, str]] | None = None
+                 ) -> xr.Dataset:
+    """Assemble the results Dataset from named arrays; checks dims and finiteness.
+
+    ``data`` maps variable names of :data:`VARIABLES` (or ``extra_meta``) to
+    arrays of matching shapes; ``time`` is required. Non-finite values are
+    refused (a run never stores NaN/inf silently); ``mean_theta`` uses -1 for
+    empty bins.
+    """
+    meta = dict(VARIABLES)
+    if extra_meta:
+        meta.update(extra_meta)
+    if "time" not in data:
+        raise ConfigError("results need a 'time' array")
+    coords: dict[str, Any] = {}
+    data_vars: dict[str, Any] = {}
+    for name, arr in data.items():
+        if name not in meta:
+            raise ConfigError(f"result variable {name!r} has no declared dims/units; "
+                              f"known: {', '.join(meta)}")
+        dims, units, long_name = meta[name]
+        a = np.asarray(arr)
+        if a.ndim != len(dims):
+            raise ConfigError(f"result variable {name!r} has shape {a.shape}, expected dims {dims}")
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a.ravel()))[0])
+            raise DomainError(f"result variable {name!r} is not finite at flat index {bad} "
+                              f"(value {a.ravel()[bad]!r}); allowed: finite numbers")
+        var = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
+        (coords if name in _COORDS else data_vars)[name] = var
+    ds = xr.Dataset(data_vars=data_vars, coords=coords)
+    for k, v in (attrs or {}).items():
+        ds.attrs[k] = _attr_value(k, v)
+    return ds
+
+
+def write_results(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
+    """Write ``ds`` to a netCDF-4 file (h5netcdf engine), atomically (temp file + rename)."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine=ENGINE, invalid_netcdf=False)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def open_results(path: str | os.PathLike[str]) -> xr.Dataset:
+    """Open a results file fully into memory (the file is closed on return)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"results file {str(p)!r} does not exist")
+    try:
+        with xr.open_dataset(p, engine=ENGINE) as ds:
+            return ds.load()
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"results file {str(p)!r} cannot be read as netCDF: {exc}") from None
