@@ -85,7 +85,7 @@ class NetworkConfig:
     """Bridge network: set-up B, a periodic simple cubic lattice of touching equal beads."""
 
     kind: str = field(default="cubic", metadata=_p(choices=("cubic",), doc="network builder"))
-    L: int = field(default=20, metadata=_p(lo=2, hi=2000, doc="beads per side (3 L^3 bridges)"))
+    L: int = field(default=20, metadata=_p(lo=3, hi=2000, doc="beads per side (3 L^3 bridges)"))
 
     @property
     def n_bridges(self) -> int:

@@ -65,7 +65,7 @@ def test_unknown_keys_are_named(text, words):
 
 
 @pytest.mark.parametrize("text, words", [
-    ("[network]\nL = 0", ["network.L", "0", "[2, 2000]"]),
+    ("[network]\nL = 0", ["network.L", "0", "[3, 2000]"]),
     ("[network]\nL = 10.0", ["network.L", "integer"]),
     ("[network]\nL = true", ["network.L", "integer"]),
     ("[liquid]\nmean_volume = -0.01", ["liquid.mean_volume", "-0.01", "(0, 1]"]),

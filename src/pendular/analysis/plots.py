@@ -68,13 +68,20 @@ def _style(ds: Any) -> dict[str, Any]:
     return {"ls": "--" if ds.attrs.get("model") == "network" else "-"}
 
 
+def _colours(datasets: Sequence[Any]) -> list[str]:
+    """One colour per dtheta, shared by the network and mean-field curves of that dtheta."""
+    keys = [float(ds.attrs.get("dtheta_deg", i)) for i, ds in enumerate(datasets)]
+    order = {k: i for i, k in enumerate(sorted(set(keys)))}
+    return [f"C{order[k] % 10}" for k in keys]
+
+
 def plot_variances(datasets: Sequence[Any], out: str | os.PathLike[str] | None = None) -> Any:
     """sigma_v^2(t) and sigma_p^2(t) on log-log axes, one curve per run (NW dashed, MF solid)."""
     fig, (ax_v, ax_p) = _figure(2)
-    for ds in datasets:
+    for ds, c in zip(datasets, _colours(datasets)):
         t = np.asarray(ds["time"])
-        ax_v.loglog(*_positive(t, np.asarray(ds["sigma_v2"])), label=label_of(ds), **_style(ds))
-        ax_p.loglog(*_positive(t, np.asarray(ds["sigma_p2"])), label=label_of(ds), **_style(ds))
+        ax_v.loglog(*_positive(t, np.asarray(ds["sigma_v2"])), label=label_of(ds), color=c, **_style(ds))
+        ax_p.loglog(*_positive(t, np.asarray(ds["sigma_p2"])), label=label_of(ds), color=c, **_style(ds))
     ax_v.set_xlabel("t [T0]")
     ax_v.set_ylabel(r"$\sigma_V^2$ [R0$^6$]")
     ax_p.set_xlabel("t [T0]")
