@@ -1,0 +1,197 @@
+"""Nonlinear Gauss-Seidel solver of the Contact Dynamics impulse problem.
+
+Moreau-Jean time stepping (Jean 1999, CMAME 177, 235; Moreau 1994, Eur. J.
+Mech. A 13, 93) as explained in Brendel, Unger & Wolf 2004, "Contact dynamics
+for beginners" (in The Physics of Granular Media, Wiley): at each step the
+contact impulses P_k (one 3-vector per contact) must satisfy, with the
+end-of-step relative velocities u_k,
+
+* non-penetration (perfectly inelastic, e_n = 0): u_n >= -S/dt, P_n >= 0 and
+  P_n (u_n + S/dt) = 0, i.e. an open gap S may close during the step but not
+  beyond contact;
+* Coulomb friction: |P_t| <= mu P_n, sticking (u_t = 0) or sliding with
+  P_t = -mu P_n u_t/|u_t|.
+
+Gauss-Seidel sweeps solve each single-contact problem exactly with all other
+impulses frozen. For spheres the contact's inverse mass matrix is diagonal in
+the (normal, tangential) frame, W = a_n n n + a_t (1 - n n) with
+a_n = 1/m_i + 1/m_j and a_t = a_n + r_i^2/I_i + r_j^2/I_j (I = 2/5 m r^2 gives
+a_t = 7/2 a_n), so the single-contact solution is closed-form.
+
+Sweeps stop when the relative change of impulses in a sweep,
+sum_k |P_k^new - P_k^old| / sum_k |P_k^new|, falls below ``tol``.
+
+Conventions: impulse +P acts on bead j at its contact point x_j - r_j n and -P
+on bead i at x_i + r_i n; u = (v_j + w_j x (-r_j n)) - (v_i + w_i x (r_i n)).
+The wall (i = -1) has infinite mass and moves with velocity (0, 0, v_wall).
+Units: lengths R0, time sqrt(R0/g), mass rho R0^3 (any consistent set works).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pendular._jit import jit
+
+
+@jit
+def _single_contact(u0n, u0t0, u0t1, u0t2, an, at, target, mu):
+    """Exact solution of one contact: returns (Pn, Pt0, Pt1, Pt2)."""
+    if u0n >= target:
+        return 0.0, 0.0, 0.0, 0.0
+    pn = (target - u0n) / an
+    ut = np.sqrt(u0t0 * u0t0 + u0t1 * u0t1 + u0t2 * u0t2)
+    if ut <= mu * pn * at:
+        return pn, -u0t0 / at, -u0t1 / at, -u0t2 / at
+    s = mu * pn / ut
+    return pn, -s * u0t0, -s * u0t1, -s * u0t2
+
+
+@jit
+def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P):
+    """Solve the contact impulses in place; returns (sweeps, relative change).
+
+    ci, cj: (m,) contact beads (ci = -1 wall); nrm: (m, 3); gap: (m,);
+    v, w: (n, 3) velocities / angular velocities holding the free (impulse-free)
+    end-of-step values on entry and the constrained values on exit;
+    inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit.
+    """
+    m = ci.shape[0]
+    # apply the warm-start impulses so v, w are consistent with P
+    for k in range(m):
+        i = ci[k]
+        j = cj[k]
+        nx, ny, nz = nrm[k, 0], nrm[k, 1], nrm[k, 2]
+        px, py, pz = P[k, 0], P[k, 1], P[k, 2]
+        v[j, 0] += inv_m[j] * px
+        v[j, 1] += inv_m[j] * py
+        v[j, 2] += inv_m[j] * pz
+        c = -r[j] * inv_I[j]
+        w[j, 0] += c * (ny * pz - nz * py)
+        w[j, 1] += c * (nz * px - nx * pz)
+        w[j, 2] += c * (nx * py - ny * px)
+        if i >= 0:
+            v[i, 0] -= inv_m[i] * px
+            v[i, 1] -= inv_m[i] * py
+            v[i, 2] -= inv_m[i] * pz
+            c = -r[i] * inv_I[i]
+            w[i, 0] += c * (ny * pz - nz * py)
+            w[i, 1] += c * (nz * px - nx * pz)
+            w[i, 2] += c * (nx * py - ny * px)
+    rel = 0.0
+    it = 0
+    while it < max_iter:
+        it += 1
+        dsum = 0.0
+        psum = 0.0
+        for k in range(m):
+            i = ci[k]
+            j = cj[k]
+            nx, ny, nz = nrm[k, 0], nrm[k, 1], nrm[k, 2]
+            rj = r[j]
+            # velocity of j's contact point, v_j + w_j x (-r_j n)
+            ux = v[j, 0] - rj * (w[j, 1] * nz - w[j, 2] * ny)
+            uy = v[j, 1] - rj * (w[j, 2] * nx - w[j, 0] * nz)
+            uz = v[j, 2] - rj * (w[j, 0] * ny - w[j, 1] * nx)
+            if i >= 0:
+                ri = r[i]
+                ux -= v[i, 0] + ri * (w[i, 1] * nz - w[i, 2] * ny)
+                uy -= v[i, 1] + ri * (w[i, 2] * nx - w[i, 0] * nz)
+                uz -= v[i, 2] + ri * (w[i, 0] * ny - w[i, 1] * nx)
+                an = inv_m[i] + inv_m[j]
+                at = an + ri * ri * inv_I[i] + rj * rj * inv_I[j]
+            else:
+                uz -= v_wall
+                an = inv_m[j]
+                at = an + rj * rj * inv_I[j]
+            px, py, pz = P[k, 0], P[k, 1], P[k, 2]
+            pn = px * nx + py * ny + pz * nz
+            # u0: relative velocity without this contact's own impulse
+            u0x = ux - at * px - (an - at) * pn * nx
+            u0y = uy - at * py - (an - at) * pn * ny
+            u0z = uz - at * pz - (an - at) * pn * nz
+            u0n = u0x * nx + u0y * ny + u0z * nz
+            qn, qt0, qt1, qt2 = _single_contact(u0n, u0x - u0n * nx, u0y - u0n * ny,
+                                                u0z - u0n * nz, an, at, -gap[k] / dt, mu)
+            qx = qn * nx + qt0
+            qy = qn * ny + qt1
+            qz = qn * nz + qt2
+            dx, dy, dz = qx - px, qy - py, qz - pz
+            P[k, 0], P[k, 1], P[k, 2] = qx, qy, qz
+            dsum += abs(dx) + abs(dy) + abs(dz)
+            psum += abs(qx) + abs(qy) + abs(qz)
+            v[j, 0] += inv_m[j] * dx
+            v[j, 1] += inv_m[j] * dy
+            v[j, 2] += inv_m[j] * dz
+            c = -rj * inv_I[j]
+            w[j, 0] += c * (ny * dz - nz * dy)
+            w[j, 1] += c * (nz * dx - nx * dz)
+            w[j, 2] += c * (nx * dy - ny * dx)
+            if i >= 0:
+                v[i, 0] -= inv_m[i] * dx
+                v[i, 1] -= inv_m[i] * dy
+                v[i, 2] -= inv_m[i] * dz
+                c = -r[i] * inv_I[i]
+                w[i, 0] += c * (ny * dz - nz * dy)
+                w[i, 1] += c * (nz * dx - nx * dz)
+                w[i, 2] += c * (nx * dy - ny * dx)
+        rel = dsum / psum if psum > 0.0 else 0.0
+        if rel <= tol:
+            break
+    return it, rel
+
+
+def _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall):
+    i, j, n = ci[k], cj[k], nrm[k]
+    u = v[j] + np.cross(w[j], -r[j] * n)
+    if i >= 0:
+        u = u - (v[i] + np.cross(w[i], r[i] * n))
+    else:
+        u = u - np.array([0.0, 0.0, v_wall])
+    return u
+
+
+def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P):
+    """Plain NumPy twin of :func:`gs_solve_nb` (same arguments, same in-place semantics)."""
+
+    def apply(k, dP):
+        i, j, n = ci[k], cj[k], nrm[k]
+        v[j] += inv_m[j] * dP
+        w[j] += inv_I[j] * np.cross(-r[j] * n, dP)
+        if i >= 0:
+            v[i] -= inv_m[i] * dP
+            w[i] += inv_I[i] * np.cross(r[i] * n, -dP)
+
+    m = len(ci)
+    for k in range(m):
+        apply(k, P[k].copy())
+    rel, it = 0.0, 0
+    while it < max_iter:
+        it += 1
+        dsum = psum = 0.0
+        for k in range(m):
+            i, j, n = ci[k], cj[k], nrm[k]
+            an = inv_m[j] + (inv_m[i] if i >= 0 else 0.0)
+            at = an + r[j] ** 2 * inv_I[j] + (r[i] ** 2 * inv_I[i] if i >= 0 else 0.0)
+            Wk = an * np.outer(n, n) + at * (np.eye(3) - np.outer(n, n))
+            u0 = _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall) - Wk @ P[k]
+            u0n = u0 @ n
+            u0t = u0 - u0n * n
+            target = -gap[k] / dt
+            if u0n >= target:
+                q = np.zeros(3)
+            else:
+                pn = (target - u0n) / an
+                pt = -u0t / at
+                if np.linalg.norm(pt) > mu * pn:
+                    pt = -mu * pn * u0t / np.linalg.norm(u0t)
+                q = pn * n + pt
+            dP = q - P[k]
+            P[k] = q
+            dsum += np.abs(dP).sum()
+            psum += np.abs(q).sum()
+            apply(k, dP)
+        rel = dsum / psum if psum > 0 else 0.0
+        if rel <= tol:
+            break
+    return it, rel
