@@ -70,10 +70,10 @@ def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
     # A trial angle beyond the table's theta range is flagged by the lookup
     # (status ABOVE/BELOW) with theta_t clamped to that edge: it is outside
     # [theta_r, theta_a] in the same direction, so the slide below handles it.
-    if status == _t.THETA_ABOVE or (status == OK and theta_t > theta_a):
+    if status == _t.STATUS_THETA_ABOVE or (status == OK and theta_t > theta_a):
         P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta_a)
         return ADVANCING, beta, theta_a, P0 * inv, status
-    if status == _t.THETA_BELOW or (status == OK and theta_t < theta_r):
+    if status == _t.STATUS_THETA_BELOW or (status == OK and theta_t < theta_r):
         P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta_r)
         return RECEDING, beta, theta_r, P0 * inv, status
     return PINNED, beta_old, theta_t, P_t * inv, status
