@@ -26,7 +26,7 @@ import numpy as np
 from pendular.errors import ConfigError, DomainError, check_range
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import (G_SI, Beads, Box, CDParams, CDSystem, StepInfo, WallMotion,
-                                         force_coordination, gaps_min_image, kinetic_energy,
+                                         force_coordination, gaps_min_image,
                                          slab_packing_fraction, step)
 from pendular.particles.liquid import Liquid
 
@@ -212,6 +212,10 @@ def settle(sys: CDSystem, p: CDParams, ke_threshold: float, t_max: float, *, liq
            progress=None, min_steps: int = 20) -> tuple[StepInfo, bool]:
     """Step until kinetic energy per bead < ke_threshold (m+ g R+) or t_max (t_g) elapsed.
 
+    Only the translational kinetic energy counts: point contacts with Coulomb
+    friction exert no torque about their normal, so a bead resting on one or
+    two contacts may keep spinning about that axis forever (e.g. on the flat
+    wall) without moving anything; that spin must not prevent settling.
     Returns the last StepInfo and whether the threshold was reached.
     """
     m_plus = 4.0 / 3.0 * math.pi
@@ -225,7 +229,9 @@ def settle(sys: CDSystem, p: CDParams, ke_threshold: float, t_max: float, *, liq
             liquid.update(sys.beads.x, sys.beads.r, sys.box.lx, sys.box.ly, ti, tj)
         if progress is not None:
             progress(p.dt)
-        if k >= min_steps and kinetic_energy(sys.beads) / (sys.beads.n * m_plus * p.gravity) < ke_threshold:
+        b = sys.beads
+        ke = 0.5 * float((b.mass * (b.v ** 2).sum(1)).sum())
+        if k >= min_steps and ke / (b.n * m_plus * p.gravity) < ke_threshold:
             return info, True
         if sys.t >= t_end:
             return info, False
