@@ -1,7 +1,102 @@
-"""CLI commands for bed preparation by Contact Dynamics (prepare)."""
+"""CLI commands for bed preparation by Contact Dynamics (prepare).
+
+``pendular prepare [CONFIG.toml] [--n-beads N --r-pol R --W W --cycles C --seed S ...] --out bed.nc [--json]``
+Options override the ``[prepare]`` table of the config file. Angles in degrees,
+R+ in metres, frequency in Hz. With ``--json`` exactly one JSON object goes to
+stdout; the progress bar (simulated time) goes to stderr.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import asdict
 
 import click
+
+from pendular.errors import PendularError
+
+__all__ = ["register", "prepare_cmd"]
+
+_OPTIONS = {
+    # option name -> (PrepareConfig field, type, help)
+    "--n-beads": ("n_beads", int, "Number of beads [default 2500]."),
+    "--r-pol": ("r_pol", float, "Polydispersity R-/R+ (radii uniform in [r_pol, 1] R+) [default 0.8]."),
+    "--W": ("W", float, "Liquid content: liquid volume / sample volume, in (0, 0.3) [default 0.02]."),
+    "--cycles": ("cycles", int, "Wall oscillation periods [default 20]."),
+    "--seed": ("seed", int, "Random seed of radii and deposit [default 1]."),
+    "--gamma": ("gamma", float, "Wall acceleration A (2 pi f)^2 / g [default 3]."),
+    "--frequency": ("frequency_hz", float, "Wall frequency [Hz; default 50]."),
+    "--mu": ("mu", float, "Coulomb friction coefficient [default 0.3]."),
+    "--theta-a": ("theta_a_deg", float, "Advancing contact angle of new bridges [deg; default 32]."),
+    "--R-plus": ("R_plus_m", float, "Largest bead radius R+ = R0 [m; default 280e-6]."),
+    "--box-xy": ("box_xy", float, "Lateral box size [R0; default 0: bed about as high as wide]."),
+    "--steps-per-cycle": ("steps_per_cycle", int, "CD time steps per wall period [default 200]."),
+    "--tol": ("tol", float, "Gauss-Seidel tolerance, relative impulse change per sweep [default 1e-3]."),
+    "--v-new": ("v_new", float, "Minimum volume of a new bridge [R0^3, times xi^3; default 1e-4]."),
+}
+
+
+def _user_errors(fn):
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (PendularError, ValueError) as exc:
+            from pendular.cli import InputError
+
+            raise InputError(str(exc)) from None
+
+    return wrapper
+
+
+def _with_options(fn):
+    for opt, (field, typ, help_) in reversed(list(_OPTIONS.items())):
+        fn = click.option(opt, field, type=typ, default=None, help=help_)(fn)
+    return fn
+
+
+@click.command("prepare")
+@click.argument("config", required=False, type=click.Path(exists=True, dir_okay=False))
+@_with_options
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="Output netCDF file.")
+@click.option("--vtk", "vtk_prefix", type=click.Path(dir_okay=False), default=None,
+              help="Also write PREFIX_beads.vtu and PREFIX_bridges.vtu for ParaView (needs meshio).")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@click.option("--progress/--no-progress", default=True, help="Progress bar with simulated time on stderr.")
+@_user_errors
+def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None:
+    """Shake a wet bead bed by Contact Dynamics, let it settle, write packing and bridges.
+
+    The liquid content W is spread over the contacts of the poured bed; during
+    shaking bridges form at touching beads (theta_a, minimum volume from their
+    neighbours) and rupture beyond the Willett distance. Output: netCDF with
+    bead centres/radii (R0 = R+), bridges (pairs, gap S, xi, volume V), the
+    configuration and statistics in attributes.
+    """
+    from pendular.particles.prepare import PrepareConfig, prepare
+
+    cfg = PrepareConfig.from_toml(config) if config else PrepareConfig()
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    if changes:
+        cfg = PrepareConfig.from_dict({**asdict(cfg), **changes})
+    bed = prepare(cfg, progress=progress)
+    bed.save(out)
+    if vtk_prefix:
+        from pendular.io.vtk import write_bed_vtk
+
+        write_bed_vtk(bed, vtk_prefix)
+    summary = bed.summary()
+    if as_json:
+        from pendular.cli import echo_json
+
+        echo_json({**summary, "out": str(out)})
+    else:
+        click.echo(f"wrote {out}: {summary['n_beads']} beads, {summary['n_bridges']} bridges, "
+                   f"packing fraction {summary['packing_fraction']:.4f}, coordination "
+                   f"{summary['mean_coordination']:.3f}, liquid drift {summary['liquid_drift']:.2e}, "
+                   f"{summary['wall_s']:.1f} s", err=True)
 
 
 def register(group: click.Group) -> None:
     """Add this module's commands to the ``pendular`` group."""
+    group.add_command(prepare_cmd)

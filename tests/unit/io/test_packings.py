@@ -121,3 +121,21 @@ def test_prepared_bed_netcdf_round_trip(tmp_path):
     ds = xr.open_dataset(f, engine="h5netcdf")
     assert ds["V"].attrs["units"] == "R0^3" and "config_json" in ds.attrs
     ds.close()
+
+
+def test_vtk_export_of_beads_and_bridges(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    from pendular.io.vtk import write_bed_vtk
+    from pendular.particles.prepare import PreparedBed
+
+    c = np.array([[0.5, 1, 1], [9.6, 1, 1], [3, 1, 1]])
+    bed = PreparedBed(c, np.ones(3), np.array([10.0, 10, 5]), np.array([0, 0]), np.array([1, 2]),
+                      np.array([0.1, 0.5]), np.ones(2), np.array([0.01, 0.02]), np.full(2, 0.5), np.zeros(3),
+                      np.zeros(0, int), np.zeros(0, int))
+    pb, pr = write_bed_vtk(bed, tmp_path / "bed", bridge_data={"mode": np.array([1, -1])})
+    mb, mr = meshio.read(pb), meshio.read(pr)
+    np.testing.assert_allclose(mb.point_data["radius"], 1.0)
+    np.testing.assert_allclose(mr.cell_data["volume"][0], [0.01, 0.02])
+    np.testing.assert_allclose(mr.cell_data["mode"][0], [1, -1])
+    # the periodic bridge 0-1 is drawn to the image of bead 1 at x = -0.4, not across the box
+    np.testing.assert_allclose(mr.points[1], [-0.4, 1, 1])

@@ -1,0 +1,35 @@
+"""The ``pendular prepare`` command: JSON summary, netCDF output, config file and errors."""
+
+import json
+
+import numpy as np
+from click.testing import CliRunner
+
+from pendular.cli import main
+from pendular.io.packings import read_prepared
+
+
+def test_prepare_cli_json_and_output(tmp_path):
+    out = tmp_path / "bed.nc"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[prepare]\nn_beads = 60\nsteps_per_cycle = 50\nmax_settle_s = 0.3\n")
+    res = CliRunner().invoke(main, ["prepare", str(cfg), "--cycles", "1", "--seed", "4", "--r-pol", "0.8",
+                                    "--W", "0.02", "--out", str(out), "--json", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    s = json.loads(res.stdout)
+    for k in ("n_beads", "n_bridges", "packing_fraction", "mean_coordination", "liquid_drift", "wall_s"):
+        assert k in s
+    assert s["n_beads"] == 60 and abs(s["liquid_drift"]) < 1e-13
+    bed = read_prepared(out)
+    assert bed.n_bridges == s["n_bridges"] and bed.config["cycles"] == 1 and bed.config["n_beads"] == 60
+    assert np.isfinite(bed.V).all()
+
+
+def test_prepare_cli_bad_input_is_one_line(tmp_path):
+    res = CliRunner().invoke(main, ["prepare", "--W", "0.4", "--out", str(tmp_path / "x.nc")])
+    assert res.exit_code == 2
+    assert "W = 0.4" in res.output and "Traceback" not in res.output
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[prepare]\nn_bead = 60\n")
+    res = CliRunner().invoke(main, ["prepare", str(cfg), "--out", str(tmp_path / "x.nc")])
+    assert res.exit_code == 2 and "n_bead" in res.output
