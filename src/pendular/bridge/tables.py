@@ -1,0 +1,1146 @@
+"""The bridge manifold table: build from the exact solver, cache on disk, compiled lookups.
+
+One table holds the sliding-contact-line manifold of the equal-sphere bridge
+(unit radius) on a regular grid and gives all four functions the dynamics needs,
+consistently: P(V,S,theta), beta(V,S,theta) directly, and theta(V,S,beta),
+P~(V,S,beta) by inverting beta in theta.
+
+Axes (uniform):
+  x = ln V                  in [ln V_min, ln V_max]
+  q = 1 - sqrt(1 - T/T*)    in [0, 1],   T = ln(1 + S/sqrt(V)),  T* = T(S*(V, theta))
+  theta                     in [theta_min, theta_max]   (radians)
+``q = 0`` is S = 0 exactly and ``q = 1`` the exact rupture gap S*. The square root
+removes the fold singularity at rupture (S* - S ~ (branch parameter)^2); the
+logarithm of S/sqrt(V) resolves the small-volume boundary layer S ~ sqrt(V)
+where a small bridge's pressure changes from -cos(theta) sqrt(2 pi/V) to
+-2 cos(theta)/S (with q linear in S the layer would be q ~ V^(1/6), i.e. 0.02
+at V = 1e-10, and need hundreds of nodes).
+
+Stored (smooth, finite and O(1) as V -> 0) on (nx, nq, ntheta):
+  p_hat = P (sqrt(V) + S)     (P sqrt(V) at S = 0; a small bridge has
+                               P ~ -2 cos(theta)/S at S >> sqrt(V), so p_hat spans no decades)
+  c_hat = (beta/beta_ref - 1) / V^(1/4),  beta_ref^2 = sqrt(S^2 + 2V/pi) - S
+beta_ref is the theta-free leading order of a small bridge (thin-gap volume
+V = pi r^2 S + pi r^4/2 at contact radius r = beta); the contact angle enters
+beta only at relative order V^(1/4). Storing the correction c_hat keeps that
+theta dependence, on which the pinned inversion theta(V, S, beta) lives, at
+full relative accuracy (interpolating beta itself would bury it under the
+interpolation error of the theta-free part at small V), and s_hat = S*/V^(1/3) on (nx, ntheta). Interpolation is
+local tensor-product cubic Lagrange (O(h^4)); S = 0 uses a 2-D fast path.
+Below V_min at S = 0 the small-volume asymptotics of touching spheres
+P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
+are continued as y = y_inf + c1 V^(1/4) + c2 V^(1/2), with c1, c2 fixed by the
+table's value and slope at V_min (continuous with a continuous derivative).
+
+Kernels return a status (int, 0 = ok, see ``STATUS_*``); the Python wrappers
+``sliding``, ``pinned``, ``rupture_gap``, ``sliding_dPdV`` raise
+:class:`~pendular.errors.DomainError` / :class:`~pendular.errors.NoSolutionError`.
+Derjaguin scaling for unequal radii is the caller's job (see docs/DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from pendular._jit import jit, pjit
+from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
+from pendular.errors import DomainError, NoSolutionError
+
+TABLE_FORMAT = "pendular-bridge-table-4"
+"""Version of the table layout; part of the cache key."""
+
+STATUS_OK = 0
+STATUS_THETA_BELOW = 1   # pinned: root theta < theta_min; theta_min (and P there) returned
+STATUS_THETA_ABOVE = 2   # pinned: root theta > theta_max; theta_max (and P there) returned
+STATUS_V_RANGE = 3       # V <= 0, not finite, V > V_max, or V < V_min with S > 0
+STATUS_S_RANGE = 4       # S < 0 or not finite
+STATUS_RUPTURED = 5      # S > S*(V, theta): no bridge
+STATUS_THETA_RANGE = 6   # sliding/rupture: theta outside the table's range
+STATUS_BETA_RANGE = 7    # pinned: beta <= 0 or not finite
+STATUS_NO_CONVERGENCE = 8
+
+STATUS_TEXT = {
+    STATUS_OK: "ok",
+    STATUS_THETA_BELOW: "pinned contact angle below the table's theta range",
+    STATUS_THETA_ABOVE: "pinned contact angle above the table's theta range",
+    STATUS_V_RANGE: "volume outside the table's range",
+    STATUS_S_RANGE: "gap negative or not finite",
+    STATUS_RUPTURED: "gap beyond the rupture gap S*(V, theta)",
+    STATUS_THETA_RANGE: "contact angle outside the table's theta range",
+    STATUS_BETA_RANGE: "filling angle not positive or not finite",
+    STATUS_NO_CONVERGENCE: "pinned inversion did not converge",
+}
+
+_P_INF = math.sqrt(2.0 * math.pi)          # P sqrt(V) -> -cos(theta) sqrt(2 pi)
+_TWO_PI_INV = 2.0 / math.pi
+_X_TOL = 1e-12                             # relative slack on the x range (round-off of ln/exp)
+_R_TOL = 1e-12                             # S/S* slack (in T/T*) at the rupture gap itself
+_NEWTON_TOL = 1e-13                        # rad
+_NEWTON_MAXIT = 100
+
+
+class BridgeTable(NamedTuple):
+    """Sliding-bridge manifold on a regular (x = ln V, q, theta) grid; numba-typable.
+
+    Arrays are float64, C-contiguous: ``p``, ``b`` of shape (nx, nq, ntheta) hold
+    p_hat = P (sqrt(V) + S) and c_hat (module docstring); ``s`` (nx, ntheta)
+    holds S*/V^(1/3); ``p0``, ``b0`` (nx, ntheta) are the S = 0 planes (copies for
+    the fast path). The trailing floats are build metadata (see :func:`table_info`).
+    """
+
+    x0: float
+    hx: float
+    hq: float
+    t0: float
+    ht: float
+    x_max: float
+    t_max: float
+    p: np.ndarray
+    b: np.ndarray
+    s: np.ndarray
+    p0: np.ndarray
+    b0: np.ndarray
+    build_time_s: float
+    check_theta_max: float
+    n_check: float
+    err_P_max: float
+    err_P_rms: float
+    err_P0_max: float
+    err_beta_max: float
+    err_beta_rms: float
+    err_theta_max: float
+    err_theta_rms: float
+    err_Sstar_max: float
+    err_Sstar_rms: float
+
+
+@dataclasses.dataclass(frozen=True)
+class TableSpec:
+    """Grid of a bridge table. Volumes in R^3, angles in radians.
+
+    ``check_theta_max`` bounds the theta range over which the interpolation error
+    is measured (the documented accuracy domain); ``n_check`` random off-grid
+    points (seeded by ``seed``) are compared with the exact solver.
+    """
+
+    V_min: float = 1e-10
+    V_max: float = 0.3
+    nx: int = 64
+    nq: int = 24
+    ntheta: int = 24
+    theta_min: float = 0.0
+    theta_max: float = math.radians(85.0)
+    check_theta_max: float = math.radians(80.0)
+    n_check: int = 2000
+    seed: int = 20261214
+
+    def __post_init__(self):
+        if not (0.0 < self.V_min < self.V_max):
+            raise DomainError(f"TableSpec V_min = {self.V_min!r}, V_max = {self.V_max!r}: need 0 < V_min < V_max")
+        for name in ("nx", "nq", "ntheta"):
+            if int(getattr(self, name)) < 4:
+                raise DomainError(f"TableSpec {name} = {getattr(self, name)!r} is outside the allowed range [4, inf)")
+        if not (self.theta_min < self.theta_max):
+            raise DomainError(f"TableSpec theta_min = {self.theta_min!r} must be < theta_max = {self.theta_max!r}")
+
+
+PRESETS: dict[str, TableSpec] = {
+    "default": TableSpec(),
+    "fine": TableSpec(nx=160, nq=56, ntheta=56, n_check=3000),
+}
+"""Named grids. The errors they reach are measured at build time (``table_info``)."""
+
+
+class SolverFns(NamedTuple):
+    """The exact solver core used to build a table (numba dispatchers + a version string).
+
+    ``sliding(V, S, theta, r0_guess, P_guess) -> out[7]`` with out = [status, P, beta,
+    theta, r_neck, force, V] (r0_guess <= 0 means "none"), and
+    ``rupture(V, theta) -> out[8]``, the bridge at the rupture fold with S* in out[7]
+    (pendular.bridge.profile.rupture_nb); the q = 1 nodes are taken from it.
+    """
+
+    sliding: object
+    rupture: object
+    version: str
+
+
+# --------------------------------------------------------------------------- kernels
+
+@jit
+def _sum2(a, ix, wx, dwx, it, wt, dwt):
+    """Value, d/du_x, d/du_t, d2/du_x du_t of the 2-D stencil sum over ``a[ix:ix+4, it:it+4]``."""
+    v = 0.0
+    vx = 0.0
+    vt = 0.0
+    vxt = 0.0
+    for i in range(4):
+        r = 0.0
+        rt = 0.0
+        for k in range(4):
+            e = a[ix + i, it + k]
+            r += wt[k] * e
+            rt += dwt[k] * e
+        v += wx[i] * r
+        vx += dwx[i] * r
+        vt += wx[i] * rt
+        vxt += dwx[i] * rt
+    return v, vx, vt, vxt
+
+
+@jit
+def _sum2v(a, ix, wx, it, wt):
+    """Value of the 2-D stencil sum (fast path, no derivatives)."""
+    v = 0.0
+    for i in range(4):
+        r = 0.0
+        for k in range(4):
+            r += wt[k] * a[ix + i, it + k]
+        v += wx[i] * r
+    return v
+
+
+@jit
+def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
+    """Value and the three partial derivatives (in local units) of the 3-D stencil sum."""
+    v = 0.0
+    vx = 0.0
+    vq = 0.0
+    vt = 0.0
+    for i in range(4):
+        for j in range(4):
+            r = 0.0
+            rt = 0.0
+            for k in range(4):
+                e = a[ix + i, iq + j, it + k]
+                r += wt[k] * e
+                rt += dwt[k] * e
+            v += wx[i] * wq[j] * r
+            vx += dwx[i] * wq[j] * r
+            vq += wx[i] * dwq[j] * r
+            vt += wx[i] * wq[j] * rt
+    return v, vx, vq, vt
+
+
+@jit
+def _check_inputs(tab, V, S, theta):
+    """Status of (V, S, theta) before any lookup; NaN fails every comparison."""
+    if not (V > 0.0) or not (V < np.inf):
+        return STATUS_V_RANGE
+    if not (S >= 0.0) or not (S < np.inf):
+        return STATUS_S_RANGE
+    if not (theta >= tab.t0) or not (theta <= tab.t_max):
+        return STATUS_THETA_RANGE
+    x = math.log(V)
+    slack = _X_TOL * (1.0 + abs(tab.x_max))
+    if x > tab.x_max + slack:
+        return STATUS_V_RANGE
+    if x < tab.x0 - slack and S != 0.0:
+        return STATUS_V_RANGE
+    return STATUS_OK
+
+
+@jit
+def _s0_eval(tab, x, theta):
+    """S = 0: (p_hat, c_hat, dp/dx, dc/dx, dp/dtheta, dc/dtheta), small-V continuation below x0."""
+    nx = tab.p0.shape[0]
+    nt = tab.p0.shape[1]
+    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    wt = weights(ut)
+    dwt = dweights(ut)
+    xe = x if x > tab.x0 else tab.x0
+    ix, ux = stencil(xe, tab.x0, tab.hx, nx)
+    wx = weights(ux)
+    dwx = dweights(ux)
+    pv, px, pt, pxt = _sum2(tab.p0, ix, wx, dwx, it, wt, dwt)
+    bv, bx, bt, bxt = _sum2(tab.b0, ix, wx, dwx, it, wt, dwt)
+    px /= tab.hx
+    bx /= tab.hx
+    pt /= tab.ht
+    bt /= tab.ht
+    if x >= tab.x0:
+        return pv, bv, px, bx, pt, bt
+    pxt /= tab.hx * tab.ht
+    bxt /= tab.hx * tab.ht
+    # y = y_inf + c1 e + c2 e^2 with e = (V/V_min)^(1/4): value and slope matched at V_min.
+    e = math.exp(0.25 * (x - tab.x0))
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    p_inf = -c * _P_INF
+    p_inf_t = sn * _P_INF
+    dp = pv - p_inf
+    c2p = 4.0 * px - dp
+    c1p = 2.0 * dp - 4.0 * px
+    dp_t = pt - p_inf_t
+    c2p_t = 4.0 * pxt - dp_t
+    c1p_t = 2.0 * dp_t - 4.0 * pxt
+    e2 = e * e
+    # beta = beta_ref (1 + V^(1/4) c_hat): the same two-term series means c_hat linear in e
+    return (p_inf + c1p * e + c2p * e2, bv + 4.0 * bx * (e - 1.0),
+            0.25 * c1p * e + 0.5 * c2p * e2, bx * e,
+            p_inf_t + c1p_t * e + c2p_t * e2, bt + 4.0 * bxt * (e - 1.0))
+
+
+@jit
+def _sstar_eval(tab, x, theta):
+    """(s_hat, ds_hat/dx, ds_hat/dtheta) with s_hat = S*/V^(1/3); x inside the table."""
+    nx = tab.s.shape[0]
+    nt = tab.s.shape[1]
+    ix, ux = stencil(x, tab.x0, tab.hx, nx)
+    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    v, vx, vt, _ = _sum2(tab.s, ix, weights(ux), dweights(ux), it, weights(ut), dweights(ut))
+    return v, vx / tab.hx, vt / tab.ht
+
+
+@jit
+def _eval(tab, x, S, theta):
+    """General point: (status, p_hat, c_hat, dp/dx, dc/dx, dp/dtheta, dc/dtheta), derivatives at fixed S."""
+    if S == 0.0:
+        pv, bv, px, bx, pt, bt = _s0_eval(tab, x, theta)
+        return STATUS_OK, pv, bv, px, bx, pt, bt
+    sh, sh_x, sh_t = _sstar_eval(tab, x, theta)
+    # q(S; x, theta) and its derivatives, module docstring for the mapping.
+    ex = math.exp(-0.5 * x)
+    sig = S * ex
+    T = math.log1p(sig)
+    T_x = -0.5 * sig / (1.0 + sig)
+    sig_s = sh * math.exp(x / 3.0) * ex
+    T_s = math.log1p(sig_s)
+    T_s_x = sig_s * (sh_x / sh - 1.0 / 6.0) / (1.0 + sig_s)
+    T_s_t = sig_s * (sh_t / sh) / (1.0 + sig_s)
+    r = T / T_s
+    if r > 1.0:
+        # S == S* evaluates to r = 1 + O(eps) from round-off: accept that much
+        if r > 1.0 + _R_TOL:
+            return STATUS_RUPTURED, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        r = 1.0
+    w = math.sqrt(1.0 - r)
+    q = 1.0 - w
+    wd = w if w > 1e-12 else 1e-12  # dq/dS is infinite at the fold itself; keep it finite
+    q_x = (T_x - r * T_s_x) / T_s / (2.0 * wd)
+    q_t = -r * T_s_t / T_s / (2.0 * wd)
+    nx = tab.p.shape[0]
+    nq = tab.p.shape[1]
+    nt = tab.p.shape[2]
+    ix, ux = stencil(x, tab.x0, tab.hx, nx)
+    iq, uq = stencil(q, 0.0, tab.hq, nq)
+    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    wx = weights(ux)
+    dwx = dweights(ux)
+    wq = weights(uq)
+    dwq = dweights(uq)
+    wt = weights(ut)
+    dwt = dweights(ut)
+    pv, px, pq, pt = _sum3(tab.p, ix, wx, dwx, iq, wq, dwq, it, wt, dwt)
+    bv, bx, bq, bt = _sum3(tab.b, ix, wx, dwx, iq, wq, dwq, it, wt, dwt)
+    px /= tab.hx
+    bx /= tab.hx
+    pq /= tab.hq
+    bq /= tab.hq
+    pt /= tab.ht
+    bt /= tab.ht
+    return STATUS_OK, pv, bv, px + pq * q_x, bx + bq * q_x, pt + pq * q_t, bt + bq * q_t
+
+
+@jit
+def _eval_values(tab, x, S, theta):
+    """(status, p_hat, c_hat) only; the S = 0 inside-table case is the 16-point fast path."""
+    if S == 0.0 and x >= tab.x0:
+        nx = tab.p0.shape[0]
+        nt = tab.p0.shape[1]
+        ix, ux = stencil(x, tab.x0, tab.hx, nx)
+        it, ut = stencil(theta, tab.t0, tab.ht, nt)
+        wx = weights(ux)
+        wt = weights(ut)
+        return STATUS_OK, _sum2v(tab.p0, ix, wx, it, wt), _sum2v(tab.b0, ix, wx, it, wt)
+    st, pv, bv, _, _, _, _ = _eval(tab, x, S, theta)
+    return st, pv, bv
+
+
+@jit
+def _beta_ref(V, S):
+    """theta-free small-bridge filling angle [rad]: r^2 = sqrt(S^2 + 2V/pi) - S (cancellation-free form)."""
+    a = _TWO_PI_INV * V
+    return math.sqrt(a / (math.sqrt(S * S + a) + S))
+
+
+@jit
+def _dln_beta_ref_dx(V, S):
+    """d ln(beta_ref)/d ln V at fixed S (1/4 at S = 0)."""
+    a = _TWO_PI_INV * V
+    d = math.sqrt(S * S + a)
+    r2 = a / (d + S)
+    return 0.5 * (1.0 - 0.5 * r2 / d)
+
+
+@jit
+def sliding_lookup(tab, V, S, theta):
+    """Sliding bridge P(V,S,theta) [gamma/R] and beta(V,S,theta) [rad]: returns (P, beta, status).
+
+    V in R^3, S in R (unit spheres), theta in rad. status != 0 -> P = beta = 0.
+    """
+    st = _check_inputs(tab, V, S, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    x = math.log(V)
+    st, pv, bv = _eval_values(tab, x, S, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    return pv / (math.sqrt(V) + S), _beta_ref(V, S) * (1.0 + math.sqrt(math.sqrt(V)) * bv), STATUS_OK
+
+
+@jit
+def sliding_dPdV(tab, V, S, theta):
+    """Sliding bridge P and dP/dV at fixed S, theta [gamma/R^4]: returns (P, dPdV, status)."""
+    st = _check_inputs(tab, V, S, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    x = math.log(V)
+    st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    rv = math.sqrt(V)
+    m = rv + S
+    # P = p_hat/m, dm/dx = sqrt(V)/2
+    return pv / m, (px - 0.5 * pv * rv / m) / (m * V), STATUS_OK
+
+
+@jit
+def rupture_lookup(tab, V, theta):
+    """Exact rupture gap S*(V, theta) [R] of the sliding bridge: returns (S_star, status).
+
+    Only inside the table's V range (no small-volume continuation: S*/V^(1/3) has
+    no closed-form limit; Willett's 1 + theta/2 is an approximation of it).
+    """
+    st = _check_inputs(tab, V, 0.0, theta)
+    if st != STATUS_OK:
+        return 0.0, st
+    x = math.log(V)
+    if x < tab.x0 - _X_TOL * (1.0 + abs(tab.x0)):
+        return 0.0, STATUS_V_RANGE
+    if x < tab.x0:
+        x = tab.x0
+    sh, _, _ = _sstar_eval(tab, x, theta)
+    return sh * math.exp(x / 3.0), STATUS_OK
+
+
+@jit
+def _pinned_core(tab, V, S, beta, theta_guess):
+    """Safeguarded Newton for c_hat(x, S, theta) = c_hat(beta): (theta, status, p, p_x, p_t, c_x, c_t)."""
+    x = math.log(V)
+    target = (beta / _beta_ref(V, S) - 1.0) / math.sqrt(math.sqrt(V))
+    lo = tab.t0
+    hi = tab.t_max
+    th = theta_guess
+    if not (th >= lo):
+        th = lo if th < lo else 0.5 * (lo + hi)
+    if th > hi:
+        th = hi
+    lo_ruptured = False
+    lo_done = False   # table edges already evaluated (each is looked at once at most)
+    hi_done = False
+    for _ in range(_NEWTON_MAXIT):
+        if th <= tab.t0:
+            lo_done = True
+        if th >= tab.t_max:
+            hi_done = True
+        st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, th)
+        if st == STATUS_RUPTURED:
+            # S* grows with theta: valid contact angles (and the root) lie above th.
+            lo = th
+            lo_ruptured = True
+            if hi - lo < _NEWTON_TOL:
+                return th, STATUS_RUPTURED, 0.0, 0.0, 0.0, 0.0, 0.0
+            th = 0.5 * (lo + hi)
+            continue
+        g = bv - target
+        if g > 0.0:
+            if th >= tab.t_max:
+                return th, STATUS_THETA_ABOVE, pv, px, pt, bx, bt
+            lo = th
+            lo_ruptured = False
+        else:
+            if th <= tab.t0 and g < 0.0:
+                return th, STATUS_THETA_BELOW, pv, px, pt, bx, bt
+            hi = th
+        if g == 0.0:
+            return th, STATUS_OK, pv, px, pt, bx, bt
+        new = th - g / bt if bt < 0.0 else np.nan
+        if not (new > lo and new < hi):
+            if new >= hi and hi == tab.t_max and not hi_done:
+                new = hi      # root may lie above the table: look at its edge
+            elif new <= lo and lo == tab.t0 and not lo_done and not lo_ruptured:
+                new = lo
+            else:
+                new = 0.5 * (lo + hi)
+        if abs(new - th) < _NEWTON_TOL:
+            if lo_ruptured and th - lo < 4.0 * _NEWTON_TOL:
+                # the bracket closed on the rupture edge: the root lies where no bridge exists
+                return th, STATUS_RUPTURED, 0.0, 0.0, 0.0, 0.0, 0.0
+            return th, STATUS_OK, pv, px, pt, bx, bt
+        th = new
+    return th, STATUS_NO_CONVERGENCE, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@jit
+def _check_pinned(tab, V, S, beta):
+    st = _check_inputs(tab, V, S, tab.t0)
+    if st != STATUS_OK:
+        return st
+    if not (beta > 0.0) or not (beta < np.inf):
+        return STATUS_BETA_RANGE
+    return STATUS_OK
+
+
+@jit
+def pinned_lookup(tab, V, S, beta, theta_guess):
+    """Pinned bridge theta(V,S,beta) [rad] and P~(V,S,beta) [gamma/R]: returns (theta, P, status).
+
+    Inverts beta(V, S, theta) = beta in theta (safeguarded Newton from theta_guess).
+    Status 1/2: the root lies below/above the table's theta range; theta is then
+    the range edge and P its pressure (the hysteresis caller reads this as
+    "receding"/"advancing"). Other statuses return theta = P = 0.
+    """
+    st = _check_pinned(tab, V, S, beta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    th, st, pv, _, _, _, _ = _pinned_core(tab, V, S, beta, theta_guess)
+    if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
+        return 0.0, 0.0, st
+    return th, pv / (math.sqrt(V) + S), st
+
+
+@jit
+def pinned_dPdV(tab, V, S, beta, theta_guess):
+    """Pinned bridge theta, P~ and dP~/dV at fixed S, beta [gamma/R^4]: (theta, P, dPdV, status).
+
+    dP~/dV = dP/dV|theta - dP/dtheta|V * (dbeta/dV|theta) / (dbeta/dtheta|V).
+    """
+    st = _check_pinned(tab, V, S, beta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, 0.0, st
+    th, st, pv, px, pt, bx, bt = _pinned_core(tab, V, S, beta, theta_guess)
+    if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
+        return 0.0, 0.0, 0.0, st
+    x = math.log(V)
+    rv = math.sqrt(V)
+    m = rv + S
+    e = math.sqrt(rv)
+    cv = (beta / _beta_ref(V, S) - 1.0) / e
+    # ln beta = ln beta_ref + ln(1 + e c) held fixed: solve for dtheta/dx
+    num = _dln_beta_ref_dx(V, S) * (1.0 + e * cv) / e + 0.25 * cv + bx
+    dth_dx = -num / bt if bt != 0.0 else 0.0
+    return th, pv / m, (px + pt * dth_dx - 0.5 * pv * rv / m) / (m * V), st
+
+
+@pjit
+def sliding_lookup_many(tab, V, S, theta):
+    """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status)."""
+    n = V.shape[0]
+    P = np.empty(n)
+    beta = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in numba.prange(n):
+        P[i], beta[i], status[i] = sliding_lookup(tab, V[i], S[i], theta[i])
+    return P, beta, status
+
+
+@pjit
+def sliding_P_s0_many(tab, V, theta, P):
+    """Fast path: P(V, S=0, theta) into ``P`` (n,) for 1-D V, theta; returns the number of bad inputs.
+
+    Bad inputs (V out of range, theta out of range) get P = 0 and are counted.
+    """
+    n = V.shape[0]
+    nbad = 0
+    for i in numba.prange(n):
+        p, _, st = sliding_lookup(tab, V[i], 0.0, theta[i])
+        P[i] = p
+        if st != STATUS_OK:
+            nbad += 1
+    return nbad
+
+
+@pjit
+def sliding_dPdV_many(tab, V, S, theta):
+    """Array version of :func:`sliding_dPdV`: (P, dPdV, status)."""
+    n = V.shape[0]
+    P = np.empty(n)
+    d = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in numba.prange(n):
+        P[i], d[i], status[i] = sliding_dPdV(tab, V[i], S[i], theta[i])
+    return P, d, status
+
+
+@pjit
+def pinned_lookup_many(tab, V, S, beta, theta_guess):
+    """Array version of :func:`pinned_lookup`: (theta, P, status)."""
+    n = V.shape[0]
+    th = np.empty(n)
+    P = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in numba.prange(n):
+        th[i], P[i], status[i] = pinned_lookup(tab, V[i], S[i], beta[i], theta_guess[i])
+    return th, P, status
+
+
+@pjit
+def pinned_dPdV_many(tab, V, S, beta, theta_guess):
+    """Array version of :func:`pinned_dPdV`: (theta, P, dPdV, status)."""
+    n = V.shape[0]
+    th = np.empty(n)
+    P = np.empty(n)
+    d = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in numba.prange(n):
+        th[i], P[i], d[i], status[i] = pinned_dPdV(tab, V[i], S[i], beta[i], theta_guess[i])
+    return th, P, d, status
+
+
+@pjit
+def rupture_lookup_many(tab, V, theta):
+    """Array version of :func:`rupture_lookup`: (S_star, status)."""
+    n = V.shape[0]
+    s = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in numba.prange(n):
+        s[i], status[i] = rupture_lookup(tab, V[i], theta[i])
+    return s, status
+
+
+# --------------------------------------------------------------------------- NumPy twins
+
+def _gather2(a, ix, wx, it, wt):
+    """sum_ik wx[..., i] wt[..., k] a[ix + i, it + k] for arrays of points."""
+    out = np.zeros(ix.shape)
+    for i in range(4):
+        for k in range(4):
+            out += wx[..., i] * wt[..., k] * a[ix + i, it + k]
+    return out
+
+
+def _gather3(a, ix, wx, iq, wq, it, wt):
+    out = np.zeros(ix.shape)
+    for i in range(4):
+        for j in range(4):
+            for k in range(4):
+                out += wx[..., i] * wq[..., j] * wt[..., k] * a[ix + i, iq + j, it + k]
+    return out
+
+
+def _status_np(tab, V, S, theta):
+    V, S, theta = (np.asarray(a, dtype=np.float64) for a in (V, S, theta))
+    st = np.zeros(V.shape, dtype=np.int64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = np.log(np.where(V > 0, V, 1.0))
+    slack = _X_TOL * (1.0 + abs(tab.x_max))
+    bad_v = ~(V > 0) | ~np.isfinite(V) | (x > tab.x_max + slack) | ((x < tab.x0 - slack) & (S != 0))
+    st[~((theta >= tab.t0) & (theta <= tab.t_max))] = STATUS_THETA_RANGE
+    st[~((S >= 0) & np.isfinite(S))] = STATUS_S_RANGE
+    st[bad_v] = STATUS_V_RANGE
+    return st, x
+
+
+def _values_np(tab, x, S, theta):
+    """NumPy twin of the table evaluation: (status, p_hat, c_hat) for valid-input arrays."""
+    st = np.zeros(x.shape, dtype=np.int64)
+    p = np.zeros(x.shape)
+    b = np.zeros(x.shape)
+    nx, nq, nt = tab.p.shape
+    zero = S == 0
+    # S = 0 plane, with the small-volume continuation below x0
+    if zero.any():
+        xz, tz = x[zero], theta[zero]
+        xe = np.maximum(xz, tab.x0)
+        ix, ux = stencil_np(xe, tab.x0, tab.hx, nx)
+        it, ut = stencil_np(tz, tab.t0, tab.ht, nt)
+        wx, dwx = weights_np(ux), dweights_np(ux) / tab.hx
+        wt = weights_np(ut)
+        pz = _gather2(tab.p0, ix, wx, it, wt)
+        bz = _gather2(tab.b0, ix, wx, it, wt)
+        pzx = _gather2(tab.p0, ix, dwx, it, wt)
+        bzx = _gather2(tab.b0, ix, dwx, it, wt)
+        below = xz < tab.x0
+        e = np.exp(0.25 * (xz - tab.x0))
+        p_inf = -np.cos(tz) * _P_INF
+        d = pz - p_inf
+        cont = p_inf + (2 * d - 4 * pzx) * e + (4 * pzx - d) * e * e
+        pz[below] = cont[below]
+        cont = bz + 4 * bzx * (e - 1)
+        bz[below] = cont[below]
+        p[zero], b[zero] = pz, bz
+    nz = ~zero
+    if nz.any():
+        xs, ss, ts = x[nz], S[nz], theta[nz]
+        ix, ux = stencil_np(xs, tab.x0, tab.hx, nx)
+        it, ut = stencil_np(ts, tab.t0, tab.ht, nt)
+        wx, wt = weights_np(ux), weights_np(ut)
+        sstar = _gather2(tab.s, ix, wx, it, wt) * np.exp(xs / 3.0)
+        rv = np.sqrt(np.exp(xs))
+        r = np.log1p(ss / rv) / np.log1p(sstar / rv)
+        ok = r <= 1.0 + _R_TOL
+        r = np.minimum(r, 1.0)
+        q = 1.0 - np.sqrt(np.where(ok, 1.0 - r, 0.0))
+        iq, uq = stencil_np(q, 0.0, tab.hq, nq)
+        wq = weights_np(uq)
+        pn = _gather3(tab.p, ix, wx, iq, wq, it, wt)
+        bn = _gather3(tab.b, ix, wx, iq, wq, it, wt)
+        stn = np.where(ok, STATUS_OK, STATUS_RUPTURED)
+        p[nz], b[nz], st[nz] = np.where(ok, pn, 0.0), np.where(ok, bn, 0.0), stn
+    return st, p, b
+
+
+def beta_ref(V, S):
+    """theta-free leading-order filling angle [rad] of a small bridge (arrays); see module docstring."""
+    V, S = np.asarray(V, dtype=np.float64), np.asarray(S, dtype=np.float64)
+    a = 2 * V / np.pi
+    return np.sqrt(a / (np.sqrt(S * S + a) + S))
+
+
+def sliding_lookup_np(tab, V, S, theta):
+    """NumPy twin of :func:`sliding_lookup` over broadcast arrays: (P, beta, status)."""
+    V, S, theta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (V, S, theta)))
+    st, x = _status_np(tab, V, S, theta)
+    good = st == STATUS_OK
+    P = np.zeros(V.shape)
+    beta = np.zeros(V.shape)
+    s2, p, b = _values_np(tab, x[good], S[good], theta[good])
+    st[good] = s2
+    okk = s2 == STATUS_OK
+    Vg = V[good]
+    m = np.sqrt(Vg) + S[good]
+    P[good] = np.where(okk, p / m, 0.0)
+    beta[good] = np.where(okk, beta_ref(Vg, S[good]) * (1 + Vg ** 0.25 * b), 0.0)
+    return P, beta, st
+
+
+def rupture_lookup_np(tab, V, theta):
+    """NumPy twin of :func:`rupture_lookup`: (S_star, status)."""
+    V, theta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (V, theta)))
+    st, x = _status_np(tab, V, np.zeros(V.shape), theta)
+    st[(st == STATUS_OK) & (x < tab.x0 - _X_TOL * (1.0 + abs(tab.x0)))] = STATUS_V_RANGE
+    good = st == STATUS_OK
+    xg = np.clip(x[good], tab.x0, tab.x_max)
+    nx, nt = tab.s.shape
+    ix, ux = stencil_np(xg, tab.x0, tab.hx, nx)
+    it, ut = stencil_np(theta[good], tab.t0, tab.ht, nt)
+    out = np.zeros(V.shape)
+    out[good] = _gather2(tab.s, ix, weights_np(ux), it, weights_np(ut)) * np.exp(xg / 3.0)
+    return out, st
+
+
+def pinned_lookup_np(tab, V, S, beta, nbisect=64):
+    """NumPy twin of :func:`pinned_lookup` by plain bisection in theta (an independent method).
+
+    Returns (theta, P, status) with the same status convention as the kernel.
+    """
+    V, S, beta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (V, S, beta)))
+    st, x = _status_np(tab, V, S, np.full(V.shape, tab.t0))
+    st[(st == STATUS_OK) & ~((beta > 0) & np.isfinite(beta))] = STATUS_BETA_RANGE
+    good = st == STATUS_OK
+    xg, Sg = x[good], S[good]
+    mg = np.sqrt(V[good]) + Sg
+    target = (beta[good] / beta_ref(V[good], Sg) - 1) / V[good] ** 0.25
+
+    def g(th):
+        s, _, b = _values_np(tab, xg, Sg, th)
+        # a ruptured point counts as "root above" (S* grows with theta)
+        return s, np.where(s == STATUS_OK, b - target, np.inf)
+
+    lo = np.full(xg.shape, tab.t0)
+    hi = np.full(xg.shape, tab.t_max)
+    _, g_lo = g(lo)
+    _, g_hi = g(hi)
+    for _ in range(nbisect):
+        mid = 0.5 * (lo + hi)
+        _, gm = g(mid)
+        up = gm > 0
+        lo = np.where(up, mid, lo)
+        hi = np.where(up, hi, mid)
+    th = 0.5 * (lo + hi)
+    sg = np.full(xg.shape, STATUS_OK)
+    sg[g_lo < 0] = STATUS_THETA_BELOW
+    th[g_lo < 0] = tab.t0
+    sg[g_hi > 0] = STATUS_THETA_ABOVE
+    th[g_hi > 0] = tab.t_max
+    s_lo, _ = g(lo)
+    # bracket closed on the rupture edge: no root where a bridge exists
+    sg[(s_lo == STATUS_RUPTURED) & (sg == STATUS_OK)] = STATUS_RUPTURED
+    _, p, _ = _values_np(tab, xg, Sg, th)
+    theta = np.zeros(V.shape)
+    P = np.zeros(V.shape)
+    keep = sg != STATUS_RUPTURED
+    theta[good] = np.where(keep, th, 0.0)
+    P[good] = np.where(keep, p / mg, 0.0)
+    st[good] = sg
+    return theta, P, st
+
+
+# --------------------------------------------------------------------------- Python wrappers
+
+def _raise_for(status, names_values, tab):
+    """Raise the error for the first non-zero status of an array lookup."""
+    bad = np.flatnonzero(np.asarray(status).ravel())
+    if bad.size == 0:
+        return
+    i = bad[0]
+    s = int(np.asarray(status).ravel()[i])
+    vals = ", ".join(f"{n} = {np.asarray(v).ravel()[i]!r}" for n, v in names_values)
+    ranges = (f"table range V in [{math.exp(tab.x0):.3g}, {math.exp(tab.x_max):.3g}] "
+              f"(below V_min only at S = 0), theta in [{tab.t0:.6g}, {tab.t_max:.6g}] rad, S in [0, S*(V, theta)]")
+    msg = f"{STATUS_TEXT.get(s, 'status ' + str(s))} at {vals} ({bad.size} bad of {np.size(status)}); {ranges}"
+    if s in (STATUS_RUPTURED, STATUS_NO_CONVERGENCE):
+        raise NoSolutionError(msg)
+    raise DomainError(msg)
+
+
+def _flat(*arrays):
+    b = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+    return b[0].shape, [np.ascontiguousarray(a).ravel() for a in b]
+
+
+def sliding(tab: BridgeTable, V, S, theta):
+    """P [gamma/R] and beta [rad] of sliding bridges (broadcast arrays); raises on bad input."""
+    shape, (v, s, t) = _flat(V, S, theta)
+    P, beta, st = sliding_lookup_many(tab, v, s, t)
+    _raise_for(st, (("V", v), ("S", s), ("theta", t)), tab)
+    return P.reshape(shape), beta.reshape(shape)
+
+
+def sliding_dPdV_array(tab: BridgeTable, V, S, theta):
+    """P [gamma/R] and dP/dV at fixed S, theta [gamma/R^4] of sliding bridges; raises on bad input."""
+    shape, (v, s, t) = _flat(V, S, theta)
+    P, d, st = sliding_dPdV_many(tab, v, s, t)
+    _raise_for(st, (("V", v), ("S", s), ("theta", t)), tab)
+    return P.reshape(shape), d.reshape(shape)
+
+
+def pinned(tab: BridgeTable, V, S, beta, theta_guess=None, *, allow_outside=False):
+    """theta [rad] and P~ [gamma/R] of pinned bridges (broadcast arrays).
+
+    Raises when the contact angle falls outside the table's theta range unless
+    ``allow_outside`` (then theta is clamped to the edge; use the kernels' status
+    to tell). Other bad input always raises.
+    """
+    if theta_guess is None:
+        theta_guess = 0.5 * (tab.t0 + tab.t_max)
+    shape, (v, s, b, g) = _flat(V, S, beta, theta_guess)
+    th, P, st = pinned_lookup_many(tab, v, s, b, g)
+    if allow_outside:
+        st = np.where((st == STATUS_THETA_BELOW) | (st == STATUS_THETA_ABOVE), 0, st)
+    _raise_for(st, (("V", v), ("S", s), ("beta", b)), tab)
+    return th.reshape(shape), P.reshape(shape)
+
+
+def rupture_gap(tab: BridgeTable, V, theta):
+    """Exact rupture gap S*(V, theta) [R] from the table (broadcast arrays); raises on bad input."""
+    shape, (v, t) = _flat(V, theta)
+    s, st = rupture_lookup_many(tab, v, t)
+    _raise_for(st, (("V", v), ("theta", t)), tab)
+    return s.reshape(shape)
+
+
+# --------------------------------------------------------------------------- build
+
+def _axes(spec: TableSpec):
+    x = np.linspace(math.log(spec.V_min), math.log(spec.V_max), spec.nx)
+    q = np.linspace(0.0, 1.0, spec.nq)
+    t = np.linspace(spec.theta_min, spec.theta_max, spec.ntheta)
+    return x, q, t
+
+
+def gap_from_q(q, V, sstar):
+    """Gap S [R] at table coordinate q for volume V and rupture gap S* (inverse of the q mapping)."""
+    rv = np.sqrt(V)
+    T = np.log1p(sstar / rv) * (1.0 - (1.0 - q) ** 2)
+    return rv * np.expm1(T)
+
+
+def _make_build_kernels(solver: SolverFns):
+    """Compile the grid-filling kernels around the given solver (not cached: one per solver)."""
+    sliding_nb = solver.sliding
+    rupture_nb = solver.rupture
+
+    @numba.njit(parallel=True, nogil=True)
+    def rupture_grid(V, theta):
+        n = V.shape[0]
+        out = np.empty(n)
+        res = np.empty((n, 8))
+        for i in numba.prange(n):
+            o = rupture_nb(V[i], theta[i])
+            for k in range(8):
+                res[i, k] = o[k]
+        return res
+
+    @numba.njit(parallel=True, nogil=True)
+    def sliding_lines(V, theta, S):
+        # one line in q per row, warm-started from its previous node
+        nl, nq = S.shape
+        res = np.empty((nl, nq, 7))
+        for l in numba.prange(nl):
+            r0 = -1.0
+            pg = 0.0
+            for j in range(nq):
+                out = sliding_nb(V[l], S[l, j], theta[l], r0, pg)
+                if out[0] != 0.0 and j > 0:
+                    out = sliding_nb(V[l], S[l, j], theta[l], -1.0, 0.0)
+                for k in range(7):
+                    res[l, j, k] = out[k]
+                if out[0] == 0.0:
+                    r0 = out[4]
+                    pg = out[1]
+        return res
+
+    return rupture_grid, sliding_lines
+
+
+def _default_solver() -> SolverFns:
+    from pendular.bridge import profile  # imported lazily: the solver is only needed to build
+    import pendular
+
+    version = getattr(profile, "SOLVER_VERSION", pendular.__version__)
+    return SolverFns(profile.sliding_nb, profile.rupture_nb, str(version))
+
+
+def _fail(what, V, S, theta, status):
+    raise NoSolutionError(f"exact solver failed while building the table ({what}) at V = {V!r}, "
+                          f"S = {S!r}, theta = {theta!r} rad (status {status})")
+
+
+def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
+                solver: SolverFns | None = None) -> BridgeTable:
+    """Fill a table from the exact solver on the grid of ``spec`` and measure its error.
+
+    Wall time on 2 cores: see ``table_info(tab)["build_time_s"]``. ``solver``
+    defaults to :mod:`pendular.bridge.profile`. Raises NoSolutionError if the
+    solver fails at any node (no NaN is ever stored).
+    """
+    spec = PRESETS[spec] if isinstance(spec, str) else spec
+    solver = solver or _default_solver()
+    t_start = time.perf_counter()
+    rupture_grid, sliding_lines = _make_build_kernels(solver)
+    x, q, t = _axes(spec)
+    V = np.exp(x)
+    XX, TT = np.meshgrid(V, t, indexing="ij")
+    fold = rupture_grid(XX.ravel(), TT.ravel())
+    bad = (fold[:, 0] != 0) | ~np.all(np.isfinite(fold), axis=1) | ~(fold[:, 7] > 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        _fail("rupture gap", XX.ravel()[i], np.nan, TT.ravel()[i], fold[i, 0])
+    fold = fold.reshape(spec.nx, spec.ntheta, 8)
+    sstar = np.ascontiguousarray(fold[:, :, 7])
+    p = np.empty((spec.nx, spec.nq, spec.ntheta))
+    b = np.empty_like(p)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=spec.nx, desc="bridge table", unit="V")
+    try:
+        for i in range(spec.nx):
+            S = gap_from_q(q[None, :], V[i], sstar[i][:, None])
+            S[:, 0] = 0.0
+            S[:, -1] = sstar[i]
+            # q = 1 is the fold itself (singular Jacobian there): take the fold bridge
+            res = np.empty((spec.ntheta, spec.nq, 7))
+            res[:, :-1] = sliding_lines(np.full(spec.ntheta, V[i]), t, np.ascontiguousarray(S[:, :-1]))
+            res[:, -1] = fold[i, :, :7]
+            bad = (res[:, :, 0] != 0) | ~np.all(np.isfinite(res[:, :, 1:3]), axis=2)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                _fail("sliding bridge", V[i], S[k, j], t[k], res[k, j, 0])
+            m = math.sqrt(V[i]) + S
+            p[i] = (res[:, :, 1] * m).T
+            b[i] = ((res[:, :, 2] / beta_ref(V[i], S) - 1.0) / V[i] ** 0.25).T
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    tab = _assemble(spec, p, b, sstar / np.cbrt(V)[:, None], build_time_s=0.0)
+    errors = measure_errors(tab, spec, solver)
+    build_time = time.perf_counter() - t_start
+    return tab._replace(build_time_s=build_time, **errors)
+
+
+def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
+    x, q, t = _axes(spec)
+    fields = dict(
+        x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]), ht=float(t[1] - t[0]),
+        x_max=float(x[-1]), t_max=float(t[-1]),
+        p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
+        s=np.ascontiguousarray(s, dtype=np.float64),
+        p0=np.ascontiguousarray(p[:, 0, :], dtype=np.float64), b0=np.ascontiguousarray(b[:, 0, :], dtype=np.float64),
+        build_time_s=float(build_time_s), check_theta_max=float(spec.check_theta_max), n_check=0.0,
+        err_P_max=np.nan, err_P_rms=np.nan, err_P0_max=np.nan, err_beta_max=np.nan, err_beta_rms=np.nan,
+        err_theta_max=np.nan, err_theta_rms=np.nan, err_Sstar_max=np.nan, err_Sstar_rms=np.nan,
+    )
+    fields.update(meta)
+    return BridgeTable(**fields)
+
+
+def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver: SolverFns):
+    """Seeded random off-grid points over the table domain with exact solver values.
+
+    A quarter of the points have S = 0 (the plane the lattice runs use); the rest
+    have S uniform in q in [0, 1). Returns dict of arrays V, S, theta, P, beta, Sstar.
+    """
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(tab.x0, tab.x_max, n)
+    th = rng.uniform(tab.t0, min(theta_max, tab.t_max), n)
+    q = rng.uniform(0.0, 1.0, n)
+    q[: n // 4] = 0.0
+    V = np.exp(x)
+    rupture_grid, sliding_lines = _make_build_kernels(solver)
+    fold = rupture_grid(V, th)
+    if np.any(fold[:, 0] != 0):
+        i = int(np.flatnonzero(fold[:, 0])[0])
+        _fail("rupture gap at a check point", V[i], np.nan, th[i], fold[i, 0])
+    sstar = fold[:, 7]
+    # q up to 1 under the smaller of the exact and the tabulated S*, so a point is
+    # never beyond the table's (slightly different) rupture gap
+    s_tab, _ = rupture_lookup_many(tab, V, th)
+    S = gap_from_q(q, V, np.minimum(sstar, s_tab))
+    S[q == 0] = 0.0
+    res = sliding_lines(V, th, S[:, None].copy())[:, 0, :]
+    ok = res[:, 0] == 0
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        _fail("sliding bridge at a check point", V[i], S[i], th[i], res[i, 0])
+    return dict(V=V, S=S, theta=th, P=res[:, 1], beta=res[:, 2], Sstar=sstar)
+
+
+def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns) -> dict:
+    """Interpolation errors vs the exact solver at ``spec.n_check`` random off-grid points.
+
+    Relative errors in P (to max(|P|, 1/(sqrt(V) + S)), as P crosses zero), beta, S*;
+    absolute error [rad] in theta recovered from
+    the exact beta by the pinned inversion. Returns the err_* fields of BridgeTable.
+    """
+    pts = sample_points(tab, spec.n_check, spec.seed, spec.check_theta_max, solver)
+    V, S, th = pts["V"], pts["S"], pts["theta"]
+    P, beta, st = sliding_lookup_many(tab, V, S, th)
+    sl, _ = rupture_lookup_many(tab, V, th)
+    thp, _, stp = pinned_lookup_many(tab, V, S, pts["beta"], th)
+    if np.any(st != 0):
+        raise NoSolutionError(f"table lookup failed at {np.count_nonzero(st)} check points (status {np.unique(st)})")
+    # P crosses zero (bulging bridges at large V, theta): relative to |P| or, where
+    # that is smaller, to the bridge's pressure scale 1/(sqrt(V) + S)
+    eP = np.abs(P - pts["P"]) / np.maximum(np.abs(pts["P"]), 1.0 / (np.sqrt(V) + S))
+    eb = np.abs(beta / pts["beta"] - 1.0)
+    es = np.abs(sl / pts["Sstar"] - 1.0)
+    okp = stp == 0  # exact beta may invert to just outside the range at the theta edges
+    et = np.abs(thp - th)[okp]
+    zero = S == 0
+
+    def rms(a):
+        return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
+
+    return dict(n_check=float(V.size), err_P_max=float(eP.max()), err_P_rms=rms(eP),
+                err_P0_max=float(eP[zero].max()) if zero.any() else float("nan"),
+                err_beta_max=float(eb.max()), err_beta_rms=rms(eb),
+                err_theta_max=float(et.max()) if et.size else float("nan"), err_theta_rms=rms(et),
+                err_Sstar_max=float(es.max()), err_Sstar_rms=rms(es))
+
+
+# --------------------------------------------------------------------------- cache
+
+def cache_dir() -> Path:
+    """Folder of cached tables: $PENDULAR_CACHE_DIR/tables, else platformdirs' user cache."""
+    root = os.environ.get("PENDULAR_CACHE_DIR")
+    if not root:
+        import platformdirs
+        root = platformdirs.user_cache_dir("pendular")
+    return Path(root) / "tables"
+
+
+def cache_path(spec: TableSpec, solver_version: str) -> Path:
+    """File of the table for ``spec`` built by solver ``solver_version``."""
+    key = json.dumps({"spec": dataclasses.asdict(spec), "format": TABLE_FORMAT, "solver": solver_version},
+                     sort_keys=True)
+    h = hashlib.sha256(key.encode()).hexdigest()[:16]
+    return cache_dir() / f"bridge_table_{h}.npz"
+
+
+_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0")]
+
+
+def save_table(tab: BridgeTable, path: Path, spec: TableSpec, solver_version: str) -> None:
+    """Write ``tab`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, p=tab.p, b=tab.b, s=tab.s,
+                     floats=np.array([getattr(tab, k) for k in _FLOAT_FIELDS]),
+                     float_names=np.array(_FLOAT_FIELDS), format=np.array(TABLE_FORMAT),
+                     spec=np.array(json.dumps(dataclasses.asdict(spec))), solver=np.array(solver_version))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_table(path: Path) -> BridgeTable:
+    """Read a table written by :func:`save_table`; raises DomainError on a foreign format."""
+    with np.load(path, allow_pickle=False) as z:
+        if str(z["format"]) != TABLE_FORMAT:
+            raise DomainError(f"table file {path} has format {str(z['format'])!r}, expected {TABLE_FORMAT!r}")
+        names = [str(n) for n in z["float_names"]]
+        if names != _FLOAT_FIELDS:
+            raise DomainError(f"table file {path} has fields {names}, expected {_FLOAT_FIELDS}")
+        floats = dict(zip(names, (float(v) for v in z["floats"])))
+        p, b, s = (np.ascontiguousarray(z[k], dtype=np.float64) for k in ("p", "b", "s"))
+    return BridgeTable(p=p, b=b, s=s, p0=np.ascontiguousarray(p[:, 0, :]), b0=np.ascontiguousarray(b[:, 0, :]),
+                       **floats)
+
+
+def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
+              solver: SolverFns | None = None, rebuild: bool = False) -> BridgeTable:
+    """Load the cached table for ``spec`` (a TableSpec or preset name; default "default") or build and cache it."""
+    spec = PRESETS["default"] if spec is None else spec
+    if isinstance(spec, str):
+        if spec not in PRESETS:
+            raise DomainError(f"table preset {spec!r} is not one of {sorted(PRESETS)}")
+        spec = PRESETS[spec]
+    solver = solver or _default_solver()
+    path = cache_path(spec, solver.version)
+    if path.exists() and not rebuild:
+        return load_table(path)
+    tab = build_table(spec, progress=progress, solver=solver)
+    save_table(tab, path, spec, solver.version)
+    return tab
+
+
+def table_info(tab: BridgeTable) -> dict:
+    """Grid, domain, build time and measured interpolation errors of a table (plain dict)."""
+    nx, nq, nt = tab.p.shape
+    return {
+        "grid": {"nx": nx, "nq": nq, "ntheta": nt, "hx": tab.hx, "htheta_deg": math.degrees(tab.ht)},
+        "domain": {"V_min": math.exp(tab.x0), "V_max": math.exp(tab.x_max),
+                   "theta_min_deg": math.degrees(tab.t0), "theta_max_deg": math.degrees(tab.t_max),
+                   "S": "0 .. S*(V, theta) (exact rupture gap)",
+                   "small_volume": "V < V_min at S = 0 via matched asymptotics"},
+        "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes) / 1e6,
+        "build_time_s": tab.build_time_s,
+        "errors": {
+            "n_points": int(tab.n_check), "theta_max_deg": math.degrees(tab.check_theta_max),
+            "P_rel_max": tab.err_P_max, "P_rel_rms": tab.err_P_rms, "P_rel_max_S0": tab.err_P0_max,
+            "beta_rel_max": tab.err_beta_max, "beta_rel_rms": tab.err_beta_rms,
+            "theta_abs_max_rad": tab.err_theta_max, "theta_abs_rms_rad": tab.err_theta_rms,
+            "Sstar_rel_max": tab.err_Sstar_max, "Sstar_rel_rms": tab.err_Sstar_rms,
+        },
+    }

@@ -1,0 +1,317 @@
+"""Unit tests of the bridge table machinery on an analytic stand-in manifold.
+
+The stand-in is smooth, has the exact small-volume limits of touching spheres
+(P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)) with
+O(V^(1/4)) corrections, a theta-dependent rupture gap and beta decreasing in
+theta, so every property of the interpolation can be checked against a known
+closed form. Physics accuracy against the real solver: tests/validation.
+"""
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from pendular.bridge import tables as T
+from pendular.errors import DomainError, NoSolutionError
+
+
+@numba.njit(cache=True)
+def fake_gap(V, theta):
+    return (1.0 + 0.5 * theta) * V ** (1.0 / 3.0) * (1.0 + 0.2 * V ** (1.0 / 3.0))
+
+
+@numba.njit(cache=True)
+def fake_sliding(V, S, theta, r0_guess=-1.0, P_guess=np.nan):
+    out = np.zeros(7)
+    ss = fake_gap(V, theta)
+    if S > ss * (1.0 + 1e-12) or S < 0.0:
+        out[0] = 1.0
+        return out
+    r2 = math.sqrt(S * S + 2.0 * V / math.pi) - S
+    u = S / ss
+    v4 = V ** 0.25
+    P = -2.0 * math.cos(theta) / (S + r2) * (1.0 + 0.3 * v4 * (1.0 + math.sin(theta))) * (1.0 + 0.1 * u)
+    # near rupture (w = O(1)) beta depends on theta at O(1), like a real bridge; beta decreases with theta
+    w = S / V ** (1.0 / 3.0)
+    beta = math.sqrt(r2) * (1.0 + v4 * (0.5 - 0.3 * math.sin(theta))) * (1.0 - 0.05 * w * w * (1.0 + 0.5 * math.sin(theta)))
+    out[1] = P
+    out[2] = beta
+    out[3] = theta
+    out[4] = math.sqrt(r2)
+    out[6] = V
+    return out
+
+
+@numba.njit(cache=True)
+def fake_rupture(V, theta):
+    out = np.zeros(8)
+    out[:7] = fake_sliding(V, fake_gap(V, theta), theta)
+    out[7] = fake_gap(V, theta)
+    return out
+
+
+FAKE = T.SolverFns(fake_sliding, fake_rupture, "fake-1")
+SPEC = T.TableSpec(V_min=1e-10, V_max=0.3, nx=40, nq=12, ntheta=12, n_check=400)
+
+
+def exact(V, S, theta):
+    out = np.array([fake_sliding(v, s, t) for v, s, t in zip(np.ravel(V), np.ravel(S), np.ravel(theta))])
+    assert np.all(out[:, 0] == 0)
+    return out[:, 1], out[:, 2]
+
+
+@pytest.fixture(scope="module")
+def tab():
+    return T.build_table(SPEC, progress=False, solver=FAKE)
+
+
+def random_points(tab, n, seed, s_zero_fraction=0.25):
+    rng = np.random.default_rng(seed)
+    V = np.exp(rng.uniform(tab.x0, tab.x_max, n))
+    th = rng.uniform(tab.t0, tab.t_max, n)
+    q = rng.uniform(0, 1, n)
+    sstar = np.array([fake_gap(v, t) for v, t in zip(V, th)])
+    # stay under the tabulated S* too (it differs from the exact one by its interpolation error)
+    S = T.gap_from_q(q, V, np.minimum(sstar, T.rupture_lookup_np(tab, V, th)[0]))
+    S[: int(n * s_zero_fraction)] = 0.0
+    return V, S, th
+
+
+def test_nodes_reproduced_exactly(tab):
+    x, q, t = T._axes(SPEC)
+    V = np.exp(x)
+    ii, jj, kk = np.meshgrid(np.arange(SPEC.nx), np.arange(SPEC.nq), np.arange(SPEC.ntheta), indexing="ij")
+    Vn, tn = V[ii.ravel()], t[kk.ravel()]
+    sstar = np.array([fake_gap(v, th) for v, th in zip(Vn, tn)])
+    Sn = T.gap_from_q(q[jj.ravel()], Vn, sstar)
+    Sn[jj.ravel() == 0] = 0.0
+    Sn[jj.ravel() == SPEC.nq - 1] = sstar[jj.ravel() == SPEC.nq - 1]
+    P, beta, st = T.sliding_lookup_many(tab, Vn, Sn, tn)
+    Pe, be = exact(Vn, Sn, tn)
+    assert np.all(st == 0)
+    # only round-off of ln/exp/sqrt in the q mapping separates these; at q = 1 the
+    # sqrt turns a round-off dr ~ 1e-16 into dq ~ 1e-8 (the fold), hence the looser row
+    last = jj.ravel() == SPEC.nq - 1
+    for sel, rtol in ((~last, 1e-11), (last, 1e-9)):
+        np.testing.assert_allclose(P[sel], Pe[sel], rtol=rtol)
+        np.testing.assert_allclose(beta[sel], be[sel], rtol=rtol)
+
+
+def test_numba_matches_numpy_twin(tab):
+    V, S, th = random_points(tab, 3000, 1)
+    # out-of-domain and edge inputs too: statuses must agree
+    V = np.concatenate([V, [1e-12, 1e-12, 0.0, -1.0, np.nan, 0.5, 1e-3, 1e-3, 1e-3]])
+    S = np.concatenate([S, [0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, -1e-3, 1.0, 0.0]])
+    th = np.concatenate([th, [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 2.0]])
+    P, beta, st = T.sliding_lookup_many(tab, V, S, th)
+    Pn, bn, stn = T.sliding_lookup_np(tab, V, S, th)
+    np.testing.assert_array_equal(st, stn)
+    assert set(st[-9:]) == {0, T.STATUS_V_RANGE, T.STATUS_S_RANGE, T.STATUS_RUPTURED, T.STATUS_THETA_RANGE}
+    np.testing.assert_allclose(P, Pn, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(beta, bn, rtol=1e-13, atol=0)
+    assert np.all(np.isfinite(P)) and np.all(P[st != 0] == 0)
+    s1, st1 = T.rupture_lookup_many(tab, V, th)
+    s2, st2 = T.rupture_lookup_np(tab, V, th)
+    np.testing.assert_array_equal(st1, st2)
+    np.testing.assert_allclose(s1, s2, rtol=1e-13)
+
+
+def monotone_region(V, S):
+    # On this coarse test grid the interpolated beta(theta) is monotone (a unique
+    # root) except at V < 1e-8 near rupture, where the theta dependence of beta
+    # (relative order V^(1/4)) falls below the interpolation error of the
+    # theta-free part; there Newton and bisection may pick different roots.
+    return (S == 0) | (V >= 1e-8)
+
+
+def test_pinned_newton_matches_bisection_twin(tab):
+    V, S, th = random_points(tab, 1000, 2)
+    keep = monotone_region(V, S)
+    V, S, th = V[keep], S[keep], th[keep]
+    _, beta, st = T.sliding_lookup_many(tab, V, S, th)
+    assert np.all(st == 0)
+    # perturb beta so that some roots leave the theta range at both ends
+    beta = beta * np.random.default_rng(3).uniform(0.97, 1.03, beta.size)
+    guess = np.random.default_rng(4).uniform(tab.t0, tab.t_max, beta.size)
+    thk, Pk, stk = T.pinned_lookup_many(tab, V, S, beta, guess)
+    thn, Pn, stn = T.pinned_lookup_np(tab, V, S, beta)
+    np.testing.assert_array_equal(stk, stn)
+    assert {T.STATUS_OK, T.STATUS_THETA_BELOW, T.STATUS_THETA_ABOVE} <= set(stk)
+    np.testing.assert_allclose(thk, thn, atol=1e-11, rtol=0)
+    np.testing.assert_allclose(Pk, Pn, rtol=1e-10)
+    assert np.all(thk[stk == T.STATUS_THETA_BELOW] == tab.t0)
+    assert np.all(thk[stk == T.STATUS_THETA_ABOVE] == tab.t_max)
+
+
+def test_sliding_pinned_roundtrip(tab):
+    V, S, th = random_points(tab, 2000, 5)
+    keep = monotone_region(V, S)
+    V, S, th = V[keep], S[keep], th[keep]
+    P, beta, _ = T.sliding_lookup_many(tab, V, S, th)
+    for guess in (th + 0.2, np.full_like(th, tab.t0), np.full_like(th, tab.t_max)):
+        thp, Pp, st = T.pinned_lookup_many(tab, V, S, beta, np.clip(guess, tab.t0, tab.t_max))
+        ok = st == 0
+        assert ok.mean() > 0.99  # the rest sit within 1e-13 of an edge
+        np.testing.assert_allclose(thp[ok], th[ok], atol=1e-10, rtol=0)
+        np.testing.assert_allclose(Pp[ok], P[ok], rtol=1e-9)
+
+
+def test_interpolation_error_vs_manifold(tab):
+    V, S, th = random_points(tab, 3000, 6)
+    P, beta = T.sliding(tab, V, S, th)
+    Pe, be = exact(V, S, th)
+    # the measured error stored at build time bounds fresh points of the same domain
+    assert np.max(np.abs(P / Pe - 1)) < 3 * tab.err_P_max + 1e-14
+    assert np.max(np.abs(beta / be - 1)) < 3 * tab.err_beta_max + 1e-14
+
+
+def _max_err(spec, n=3000, seed=7):
+    tab = T.build_table(spec, progress=False, solver=FAKE)
+    V, S, th = random_points(tab, n, seed)
+    P, beta = T.sliding(tab, V, S, th)
+    Pe, be = exact(V, S, th)
+    return np.max(np.abs(P / Pe - 1)), np.max(np.abs(beta / be - 1))
+
+
+def test_error_converges_like_h4():
+    e = []
+    for n in (33, 65):  # halve every spacing (coarser grids are not yet asymptotic at small V)
+        e.append(_max_err(T.TableSpec(V_min=1e-6, V_max=0.3, nx=n, nq=n, ntheta=n, n_check=10)))
+    e = np.array(e)
+    order = np.log2(e[:-1] / e[1:])
+    # cubic Lagrange: 4th order; a max over random points fluctuates, allow [3.3, 4.8]
+    assert np.all(order > 3.3) and np.all(order < 4.8), order
+
+
+def test_dPdV_matches_finite_differences(tab):
+    V, S, th = random_points(tab, 500, 8)
+    V = np.minimum(V, 0.25)
+    S = 0.9 * S  # off the fold, where dP/dV is infinite and finite differences need tiny steps
+    P, d, st = T.sliding_dPdV_many(tab, V, S, th)
+    h = 1e-6 * V
+    Pp, _, s1 = T.sliding_lookup_many(tab, V + h, S, th)
+    Pm, _, s2 = T.sliding_lookup_many(tab, V - h, S, th)
+    ok = (st == 0) & (s1 == 0) & (s2 == 0)
+    assert ok.mean() > 0.95
+    fd = (Pp - Pm) / (2 * h)
+    np.testing.assert_allclose(d[ok], fd[ok], rtol=1e-5)
+    # pinned: dP~/dV at fixed beta
+    _, beta, _ = T.sliding_lookup_many(tab, V, S, th)
+    thp, Pt, dt, stp = T.pinned_dPdV_many(tab, V, S, beta, th)
+    _, Ppp, a = T.pinned_lookup_many(tab, V + h, S, beta, th)
+    _, Ppm, b = T.pinned_lookup_many(tab, V - h, S, beta, th)
+    ok = (stp == 0) & (a == 0) & (b == 0)
+    assert ok.mean() > 0.9
+    fd = (Ppp - Ppm) / (2 * h)
+    # the pinned branch is steep and curved: bound the finite-difference truncation
+    # error by the change of the difference quotient when the step shrinks tenfold
+    _, Pq, _ = T.pinned_lookup_many(tab, V + h / 10, S, beta, th)
+    _, Pr, _ = T.pinned_lookup_many(tab, V - h / 10, S, beta, th)
+    fd10 = (Pq - Pr) / (2 * h / 10)
+    tol = 10 * np.abs(fd - fd10) + 1e-6 * np.abs(fd)
+    assert np.all(np.abs(dt - fd10)[ok] <= tol[ok])
+
+
+def test_small_volume_continuation(tab):
+    th = np.linspace(0.0, tab.t_max, 7)
+    vmin = math.exp(tab.x0)
+    P_lo, b_lo = T.sliding(tab, vmin * (1 - 1e-9), 0.0, th)
+    P_hi, b_hi = T.sliding(tab, vmin * (1 + 1e-9), 0.0, th)
+    np.testing.assert_allclose(P_lo, P_hi, rtol=1e-8)
+    np.testing.assert_allclose(b_lo, b_hi, rtol=1e-8)
+    # tends to the touching-sphere asymptote, the gap shrinking like V^(1/4)
+    gaps = []
+    for V in (1e-12, 1e-16, 1e-20):
+        P, beta = T.sliding(tab, V, 0.0, th)
+        gaps.append(np.abs(P * np.sqrt(V) / (-np.cos(th) * np.sqrt(2 * np.pi)) - 1))
+        # the stand-in's corrections are exactly c1 V^(1/4): the continuation is as
+        # good as the table at S = 0 (its slope at V_min carries the interpolation error)
+        Pe, be = exact(np.full_like(th, V), 0 * th, th)
+        np.testing.assert_allclose(P, Pe, rtol=3 * tab.err_P0_max)
+        np.testing.assert_allclose(beta, be, rtol=3 * tab.err_beta_max)
+    gaps = np.array(gaps)
+    np.testing.assert_allclose(gaps[1] / gaps[0], 1e-1, rtol=0.02)
+    np.testing.assert_allclose(gaps[2] / gaps[1], 1e-1, rtol=0.02)
+    # pinned inversion works below V_min too (theta -> beta -> theta)
+    _, beta = T.sliding(tab, 1e-14, 0.0, th[1:-1])
+    thp, _ = T.pinned(tab, 1e-14, 0.0, beta)
+    np.testing.assert_allclose(thp, th[1:-1], atol=1e-9)
+
+
+@pytest.mark.parametrize("V,S,theta,err", [
+    (0.5, 0.0, 0.3, DomainError),          # V > V_max
+    (0.0, 0.0, 0.3, DomainError),
+    (-1e-3, 0.0, 0.3, DomainError),
+    (np.nan, 0.0, 0.3, DomainError),
+    (1e-12, 1e-6, 0.3, DomainError),       # below V_min only at S = 0
+    (1e-3, -1e-4, 0.3, DomainError),
+    (1e-3, 0.0, 1.6, DomainError),         # theta > theta_max
+    (1e-3, 0.0, -0.1, DomainError),
+    (1e-3, 0.5, 0.3, NoSolutionError),     # beyond rupture
+])
+def test_out_of_domain_raises(tab, V, S, theta, err):
+    with pytest.raises(err) as info:
+        T.sliding(tab, V, S, theta)
+    assert "range" in str(info.value) or "rupture" in str(info.value)
+    with pytest.raises(err):
+        T.sliding_dPdV_array(tab, V, S, theta)
+
+
+def test_pinned_out_of_range(tab):
+    _, b_low = T.sliding(tab, 1e-3, 0.0, tab.t0)
+    _, b_high = T.sliding(tab, 1e-3, 0.0, tab.t_max)
+    th, P, st = T.pinned_lookup(tab, 1e-3, 0.0, b_low * 1.01, 0.5)
+    assert st == T.STATUS_THETA_BELOW and th == tab.t0
+    assert P == pytest.approx(T.sliding(tab, 1e-3, 0.0, tab.t0)[0], rel=1e-14)
+    th, P, st = T.pinned_lookup(tab, 1e-3, 0.0, b_high * 0.99, 0.5)
+    assert st == T.STATUS_THETA_ABOVE and th == tab.t_max
+    with pytest.raises(DomainError):
+        T.pinned(tab, 1e-3, 0.0, b_low * 1.01)
+    th, _ = T.pinned(tab, 1e-3, 0.0, b_low * 1.01, allow_outside=True)
+    assert th == tab.t0
+    for beta in (0.0, -0.1, np.nan):
+        assert T.pinned_lookup(tab, 1e-3, 0.0, beta, 0.5)[2] == T.STATUS_BETA_RANGE
+
+
+def test_rupture_lookup(tab):
+    V, _, th = random_points(tab, 500, 9)
+    s = T.rupture_gap(tab, V, th)
+    se = np.array([fake_gap(v, t) for v, t in zip(V, th)])
+    np.testing.assert_allclose(s, se, rtol=max(3 * tab.err_Sstar_max, 1e-12))
+    with pytest.raises(DomainError):
+        T.rupture_gap(tab, 1e-12, 0.3)
+
+
+def test_cache_roundtrip(tmp_path, monkeypatch):
+    monkeypatch.setenv("PENDULAR_CACHE_DIR", str(tmp_path))
+    spec = T.TableSpec(nx=8, nq=5, ntheta=5, n_check=50)
+    path = T.cache_path(spec, FAKE.version)
+    assert path.parent == tmp_path / "tables"
+    t1 = T.get_table(spec, progress=False, solver=FAKE)
+    assert path.exists() and [p.name for p in path.parent.iterdir()] == [path.name]  # no temp file left
+    mtime = path.stat().st_mtime_ns
+    t2 = T.get_table(spec, progress=False, solver=FAKE)
+    assert path.stat().st_mtime_ns == mtime  # loaded, not rebuilt
+    for f in T.BridgeTable._fields:
+        np.testing.assert_array_equal(getattr(t1, f), getattr(t2, f))
+    # the key depends on grid and solver version
+    assert T.cache_path(spec, "fake-2") != path
+    assert T.cache_path(T.TableSpec(nx=9, nq=5, ntheta=5, n_check=50), FAKE.version) != path
+    with pytest.raises(DomainError):
+        T.get_table("no-such-preset", solver=FAKE)
+
+
+def test_table_info(tab):
+    info = T.table_info(tab)
+    assert info["grid"] == {"nx": SPEC.nx, "nq": SPEC.nq, "ntheta": SPEC.ntheta,
+                            "hx": tab.hx, "htheta_deg": math.degrees(tab.ht)}
+    assert info["domain"]["V_min"] == pytest.approx(SPEC.V_min)
+    err = info["errors"]
+    assert err["n_points"] == SPEC.n_check
+    for k, f in (("P_rel_max", "err_P_max"), ("P_rel_rms", "err_P_rms"), ("beta_rel_max", "err_beta_max"),
+                 ("theta_abs_max_rad", "err_theta_max"), ("Sstar_rel_max", "err_Sstar_max")):
+        assert np.isfinite(err[k]) and err[k] > 0 and err[k] == getattr(tab, f), (k, err[k])
+    assert err["P_rel_rms"] <= err["P_rel_max"]
+    assert info["build_time_s"] > 0
