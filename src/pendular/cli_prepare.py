@@ -26,6 +26,7 @@ _OPTIONS = {
     "--seed": ("seed", int, "Random seed of radii and deposit [default 1]."),
     "--gamma": ("gamma", float, "Wall acceleration A (2 pi f)^2 / g [default 3]."),
     "--frequency": ("frequency_hz", float, "Wall frequency [Hz; default 50]."),
+    "--amplitude": ("amplitude_m", float, "Wall amplitude [m]; if given it replaces --gamma."),
     "--mu": ("mu", float, "Coulomb friction coefficient [default 0.3]."),
     "--theta-a": ("theta_a_deg", float, "Advancing contact angle of new bridges [deg; default 32]."),
     "--R-plus": ("R_plus_m", float, "Largest bead radius R+ = R0 [m; default 280e-6]."),

@@ -49,3 +49,24 @@ def test_bad_liquid_content_is_rejected():
         PrepareConfig(W=-0.1)
     with pytest.raises(ConfigError, match="wobble"):
         PrepareConfig.from_dict({"wobble": 1})
+
+
+def test_prepared_bed_builds_network_in_same_bridge_order(bed):
+    pytest.importorskip("pendular.network.core")
+    net = bed.to_network()
+    np.testing.assert_array_equal(net.bead_a, bed.bridge_i)
+    np.testing.assert_array_equal(net.bead_b, bed.bridge_j)
+    np.testing.assert_array_equal(net.S, bed.S)
+    assert net.n_bridges == bed.n_bridges
+
+
+def test_wall_motion_from_gamma_and_amplitude_agree():
+    from pendular.particles.dynamics import WallMotion
+
+    R0, f = 280e-6, 50.0
+    w = WallMotion.from_gamma(3.0, f, R0)
+    assert w.gamma == pytest.approx(3.0, rel=1e-12)
+    amp = 3.0 * 9.81 / (2 * math.pi * f) ** 2
+    w2 = WallMotion.from_amplitude(amp, f, R0)
+    assert w2.amplitude == pytest.approx(amp / R0, rel=1e-12) and w2.omega == pytest.approx(w.omega, rel=1e-12)
+    assert PrepareConfig(amplitude_m=amp).wall.gamma == pytest.approx(3.0, rel=1e-12)

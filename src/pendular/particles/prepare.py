@@ -38,7 +38,8 @@ class PrepareConfig:
     n_beads; r_pol = R-/R+; R_plus_m: R+ in m (= R0); density in kg/m^3; W:
     liquid content in (0, 0.3); theta_a_deg: advancing angle of new bridges;
     mu: friction (bead-bead and bead-wall); gamma: wall acceleration
-    A (2 pi f)^2 / g; frequency_hz; cycles: wall periods; seed; box_xy: lateral
+    A (2 pi f)^2 / g; frequency_hz; amplitude_m: wall amplitude A in m (if > 0
+    it replaces gamma); cycles: wall periods; seed; box_xy: lateral
     box size in R0 (0: chosen for a bed about as high as wide); steps_per_cycle:
     CD steps per wall period (sets dt); tol, max_iter: Gauss-Seidel; v_new:
     minimum volume of a new bridge in R0^3 (scaled by xi^3, see
@@ -55,6 +56,7 @@ class PrepareConfig:
     mu: float = 0.3
     gamma: float = 3.0
     frequency_hz: float = 50.0
+    amplitude_m: float = 0.0
     cycles: int = 20
     seed: int = 1
     box_xy: float = 0.0
@@ -75,6 +77,7 @@ class PrepareConfig:
         check_range("mu", self.mu, 0.0, 10.0)
         check_range("gamma", self.gamma, 0.0, 100.0)
         check_range("frequency_hz", self.frequency_hz, 0.0, 1e5, lo_open=True, unit="Hz")
+        check_range("amplitude_m", self.amplitude_m, 0.0, 1.0, unit="m")
         check_range("cycles", self.cycles, 0, 10**6)
         check_range("box_xy", self.box_xy, 0.0, 1e5)
         check_range("steps_per_cycle", self.steps_per_cycle, 10, 10**6)
@@ -94,6 +97,8 @@ class PrepareConfig:
 
     @property
     def wall(self) -> WallMotion:
+        if self.amplitude_m > 0:
+            return WallMotion.from_amplitude(self.amplitude_m, self.frequency_hz, self.R_plus_m)
         return WallMotion.from_gamma(self.gamma, self.frequency_hz, self.R_plus_m)
 
     @property
@@ -175,9 +180,27 @@ class PreparedBed:
         return s
 
     def save(self, path: str | Path) -> None:
+        """Write to netCDF (see :func:`pendular.io.packings.write_prepared`)."""
         from pendular.io.packings import write_prepared
 
         write_prepared(self, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PreparedBed":
+        from pendular.io.packings import read_prepared
+
+        return read_prepared(path)
+
+    def to_network(self, *, conductance=1.0):
+        """The bridge network of this bed (pendular.network.core.make_network) with each bridge's S and xi.
+
+        Bridges are stored sorted by (i, j), so the network keeps this order and
+        ``self.V`` are the initial volumes of its bridges.
+        """
+        from pendular.network.core import make_network
+
+        return make_network(self.bridge_i, self.bridge_j, self.n_beads, S=self.S, xi=self.xi,
+                            conductance=conductance, box=self.box, periodic=self.periodic)
 
 
 def bulk_slab(x: np.ndarray, r: np.ndarray) -> tuple[float, float]:
@@ -292,6 +315,9 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
             bar.close()
     st = bed_statistics(sys, info)
     bi, bj, bV = liq.bridges()
+    # sorted by (i, j): make_network's stable sort by first bead then keeps this order
+    order = np.lexsort((bj, bi))
+    bi, bj, bV = bi[order], bj[order], bV[order]
     xb, rb = sys.beads.x, sys.beads.r
     S = gaps_min_image(xb, rb, bi, bj, box)
     cgap = info.contacts.gap
