@@ -28,7 +28,7 @@ Example::
     conductance = 1.0
     [integrator]
     name = "rkc"
-    rtol = 1e-3
+    rtol = 1e-4
     t_end = 1.0
     [output]
     path = "run.nc"
@@ -144,10 +144,10 @@ class IntegratorConfig:
     """Time integration: scheme name (engine registry), tolerances and end time (T0)."""
 
     name: str = field(default="rkc", metadata=_p(doc="registered integrator name"))
-    rtol: float = field(default=1e-3, metadata=_p(lo=0.0, hi=0.5, lo_open=True,
+    rtol: float = field(default=1e-4, metadata=_p(lo=1e-14, hi=0.5,
                                                   doc="relative tolerance"))
-    atol: float = field(default=1e-9, metadata=_p(lo=0.0, hi=1.0, lo_open=True, unit="R0^3",
-                                                  doc="absolute volume tolerance"))
+    atol: float = field(default=0.0, metadata=_p(lo=0.0, hi=1.0, unit="R0^3",
+                                                 doc="absolute volume tolerance (0 = auto: 1e-3 rtol <V>)"))
     t_end: float = field(default=1.0, metadata=_p(lo=0.0, hi=1e12, lo_open=True, unit="T0",
                                                   doc="end time"))
 

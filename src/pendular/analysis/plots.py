@@ -123,9 +123,9 @@ def plot_theta_vs_volume(ds: Any, out: str | os.PathLike[str] | None = None) -> 
     """Mean contact angle of the bridges against their volume at the PDF times."""
     fig, (ax,) = _figure()
     v = np.asarray(ds["volume"])
-    th = np.asarray(ds["mean_theta"])
+    th = np.asarray(ds["theta_vs_V"])
     for k, tp in enumerate(np.asarray(ds["pdf_time"])):
-        m = th[k] >= 0  # -1 marks empty bins
+        m = np.isfinite(th[k])  # NaN marks empty bins
         ax.semilogx(v[m], np.degrees(th[k][m]), marker=".", label=f"t = {tp:.3g} T0")
     for key in ("theta_r", "theta_a"):
         if key in ds.attrs:

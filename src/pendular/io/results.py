@@ -40,15 +40,16 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "mean_P": (("time",), "gamma/R0", "mean capillary pressure <P>"),
     "sigma_v2": (("time",), "R0^6", "variance of bridge volumes sigma_v^2"),
     "sigma_p2": (("time",), "gamma^2/R0^2", "variance of capillary pressures sigma_p^2"),
-    "total_volume": (("time",), "R0^3", "total liquid volume"),
+    "total_V": (("time",), "R0^3", "total liquid volume"),
     "volume_drift": (("time",), "1", "relative change of total volume since t = 0"),
     "fraction_advancing": (("time",), "1", "fraction of bridges advancing"),
     "fraction_pinned": (("time",), "1", "fraction of bridges pinned"),
     "fraction_receding": (("time",), "1", "fraction of bridges receding"),
-    "min_V": (("time",), "R0^3", "smallest bridge volume"),
-    "max_V": (("time",), "R0^3", "largest bridge volume"),
+    "V_min": (("time",), "R0^3", "smallest bridge volume"),
+    "V_max": (("time",), "R0^3", "largest bridge volume"),
+    "mean_theta": (("time",), "rad", "mean contact angle of all bridges"),
     "binned_mean_V": (("time", "initial_bin"), "R0^3",
-                      "mean volume of the bridges in each initial-volume bin"),
+                      "mean volume of the bridges in each initial-volume bin (NaN: empty bin)"),
     "initial_bin_lo": (("initial_bin",), "R0^3", "lower edge of the initial-volume bin"),
     "initial_bin_hi": (("initial_bin",), "R0^3", "upper edge of the initial-volume bin"),
     "initial_bin_count": (("initial_bin",), "1", "bridges in the initial-volume bin"),
@@ -56,16 +57,21 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "volume": (("volume_bin",), "R0^3", "bridge volume (bin centre)"),
     "volume_edge": (("volume_edge",), "R0^3", "bridge volume bin edges"),
     "volume_pdf": (("pdf_time", "volume_bin"), "R0^-3", "probability density of bridge volumes"),
-    "mean_theta": (("pdf_time", "volume_bin"), "rad",
-                   "mean contact angle of the bridges in the volume bin (NaN-free: empty bins = -1)"),
+    "theta_vs_V": (("pdf_time", "volume_bin"), "rad",
+                   "mean contact angle of the bridges in the volume bin (NaN: empty bin)"),
+    "theta_count": (("pdf_time", "volume_bin"), "1", "bridges in the volume bin"),
     "V": (("bridge",), "R0^3", "final bridge volume"),
     "beta": (("bridge",), "rad", "final filling angle"),
     "theta": (("bridge",), "rad", "final contact angle"),
     "mode": (("bridge",), "1", "final contact-line mode (+1 advancing, 0 pinned, -1 receding)"),
+    "P": (("bridge",), "gamma/R0", "final capillary pressure"),
 }
 """Known variables: dimensions, units, long names. Other names are accepted with given attrs."""
 
 _COORDS = ("time", "pdf_time", "volume")
+
+#: Bin means that are undefined for empty bins: NaN is allowed exactly where the count is 0.
+MASKED = {"theta_vs_V": "theta_count", "binned_mean_V": "initial_bin_count"}
 
 
 def _attr_value(key: str, v: Any) -> Any:
@@ -86,8 +92,8 @@ def make_dataset(data: Mapping[str, Any], attrs: Mapping[str, Any] | None = None
 
     ``data`` maps variable names of :data:`VARIABLES` (or ``extra_meta``) to
     arrays of matching shapes; ``time`` is required. Non-finite values are
-    refused (a run never stores NaN/inf silently); ``mean_theta`` uses -1 for
-    empty bins.
+    refused (a run never stores NaN/inf silently), except the bin means of
+    :data:`MASKED`, which are NaN exactly where their bin count is 0.
     """
     meta = dict(VARIABLES)
     if extra_meta:
@@ -104,10 +110,17 @@ def make_dataset(data: Mapping[str, Any], attrs: Mapping[str, Any] | None = None
         a = np.asarray(arr)
         if a.ndim != len(dims):
             raise ConfigError(f"result variable {name!r} has shape {a.shape}, expected dims {dims}")
-        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
-            bad = int(np.flatnonzero(~np.isfinite(a.ravel()))[0])
-            raise DomainError(f"result variable {name!r} is not finite at flat index {bad} "
-                              f"(value {a.ravel()[bad]!r}); allowed: finite numbers")
+        if a.dtype.kind == "f":
+            bad_mask = ~np.isfinite(a)
+            if name in MASKED and MASKED[name] in data:
+                # empty bins have no mean: NaN there (and only there) is the missing-value marker
+                empty = np.broadcast_to(np.asarray(data[MASKED[name]]) == 0, a.shape)
+                bad_mask = bad_mask & ~(empty & np.isnan(a))
+            if bad_mask.any():
+                bad = int(np.flatnonzero(bad_mask.ravel())[0])
+                raise DomainError(f"result variable {name!r} is not finite at flat index {bad} "
+                                  f"(value {a.ravel()[bad]!r}); allowed: finite numbers"
+                                  + (f" (NaN only where {MASKED[name]} = 0)" if name in MASKED else ""))
         var = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
         (coords if name in _COORDS else data_vars)[name] = var
     ds = xr.Dataset(data_vars=data_vars, coords=coords)

@@ -14,12 +14,15 @@ def _data(nt=7, nb=5, npdf=2, ni=3, nbr=11):
     rng = np.random.default_rng(0)
     t = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, nt - 1)])
     edges = np.geomspace(1e-4, 1e-1, nb + 1)
+    counts = rng.integers(0, 3, (npdf, nb))
+    counts[0, 0] = 0
     return {
         "time": t, "sigma_v2": rng.random(nt), "sigma_p2": rng.random(nt),
         "mean_V": np.full(nt, 0.02), "fraction_pinned": np.linspace(0, 1, nt),
         "binned_mean_V": rng.random((nt, ni)), "initial_bin_lo": edges[:ni],
         "pdf_time": np.array([0.0, 1.0])[:npdf], "volume": np.sqrt(edges[1:] * edges[:-1]),
-        "volume_edge": edges, "volume_pdf": rng.random((npdf, nb)), "mean_theta": -np.ones((npdf, nb)),
+        "volume_edge": edges, "volume_pdf": rng.random((npdf, nb)), "theta_vs_V": np.where(counts > 0, 0.3, np.nan),
+        "theta_count": counts,
         "V": rng.random(nbr), "mode": rng.integers(-1, 2, nbr).astype(np.int8),
     }
 
@@ -47,6 +50,12 @@ def test_round_trip_keeps_values_units_and_config(tmp_path):
 
 
 def test_refuses_nan_wrong_dims_and_unknown_names():
+    d = _data()
+    d["theta_vs_V"][0, 0] = 0.1
+    d["theta_count"][0, 1] = 2
+    d["theta_vs_V"][0, 1] = np.nan  # a NaN mean in a non-empty bin is an error
+    with pytest.raises(DomainError, match="theta_vs_V.*NaN only where theta_count = 0"):
+        make_dataset(d)
     d = _data()
     d["sigma_p2"][3] = np.nan
     with pytest.raises(DomainError, match="sigma_p2.*index 3"):
