@@ -178,59 +178,68 @@ class SolverFns(NamedTuple):
 
 # --------------------------------------------------------------------------- kernels
 
+# The stencil sums are unrolled by hand: indexing a weight tuple with a loop
+# variable makes numba spill it to memory, which costs several times the arithmetic.
+
+@jit
+def _r2(a, i, k, w):
+    return w[0] * a[i, k] + w[1] * a[i, k + 1] + w[2] * a[i, k + 2] + w[3] * a[i, k + 3]
+
+
+@jit
+def _r3(a, i, j, k, w):
+    return w[0] * a[i, j, k] + w[1] * a[i, j, k + 1] + w[2] * a[i, j, k + 2] + w[3] * a[i, j, k + 3]
+
+
+@jit
+def _d4(w, r0, r1, r2, r3):
+    return w[0] * r0 + w[1] * r1 + w[2] * r2 + w[3] * r3
+
+
 @jit
 def _sum2(a, ix, wx, dwx, it, wt, dwt):
     """Value, d/du_x, d/du_t, d2/du_x du_t of the 2-D stencil sum over ``a[ix:ix+4, it:it+4]``."""
-    v = 0.0
-    vx = 0.0
-    vt = 0.0
-    vxt = 0.0
-    for i in range(4):
-        r = 0.0
-        rt = 0.0
-        for k in range(4):
-            e = a[ix + i, it + k]
-            r += wt[k] * e
-            rt += dwt[k] * e
-        v += wx[i] * r
-        vx += dwx[i] * r
-        vt += wx[i] * rt
-        vxt += dwx[i] * rt
-    return v, vx, vt, vxt
+    r0 = _r2(a, ix, it, wt)
+    r1 = _r2(a, ix + 1, it, wt)
+    r2 = _r2(a, ix + 2, it, wt)
+    r3 = _r2(a, ix + 3, it, wt)
+    s0 = _r2(a, ix, it, dwt)
+    s1 = _r2(a, ix + 1, it, dwt)
+    s2 = _r2(a, ix + 2, it, dwt)
+    s3 = _r2(a, ix + 3, it, dwt)
+    return (_d4(wx, r0, r1, r2, r3), _d4(dwx, r0, r1, r2, r3),
+            _d4(wx, s0, s1, s2, s3), _d4(dwx, s0, s1, s2, s3))
 
 
 @jit
 def _sum2v(a, ix, wx, it, wt):
     """Value of the 2-D stencil sum (fast path, no derivatives)."""
-    v = 0.0
-    for i in range(4):
-        r = 0.0
-        for k in range(4):
-            r += wt[k] * a[ix + i, it + k]
-        v += wx[i] * r
-    return v
+    return _d4(wx, _r2(a, ix, it, wt), _r2(a, ix + 1, it, wt), _r2(a, ix + 2, it, wt), _r2(a, ix + 3, it, wt))
+
+
+@jit
+def _plane(a, i, iq, wq, dwq, it, wt, dwt):
+    """Sums over (q, theta) at x-node i: (value, d/du_q, d/du_t)."""
+    r0 = _r3(a, i, iq, it, wt)
+    r1 = _r3(a, i, iq + 1, it, wt)
+    r2 = _r3(a, i, iq + 2, it, wt)
+    r3 = _r3(a, i, iq + 3, it, wt)
+    s0 = _r3(a, i, iq, it, dwt)
+    s1 = _r3(a, i, iq + 1, it, dwt)
+    s2 = _r3(a, i, iq + 2, it, dwt)
+    s3 = _r3(a, i, iq + 3, it, dwt)
+    return _d4(wq, r0, r1, r2, r3), _d4(dwq, r0, r1, r2, r3), _d4(wq, s0, s1, s2, s3)
 
 
 @jit
 def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
     """Value and the three partial derivatives (in local units) of the 3-D stencil sum."""
-    v = 0.0
-    vx = 0.0
-    vq = 0.0
-    vt = 0.0
-    for i in range(4):
-        for j in range(4):
-            r = 0.0
-            rt = 0.0
-            for k in range(4):
-                e = a[ix + i, iq + j, it + k]
-                r += wt[k] * e
-                rt += dwt[k] * e
-            v += wx[i] * wq[j] * r
-            vx += dwx[i] * wq[j] * r
-            vq += wx[i] * dwq[j] * r
-            vt += wx[i] * wq[j] * rt
-    return v, vx, vq, vt
+    v0, q0, t0 = _plane(a, ix, iq, wq, dwq, it, wt, dwt)
+    v1, q1, t1 = _plane(a, ix + 1, iq, wq, dwq, it, wt, dwt)
+    v2, q2, t2 = _plane(a, ix + 2, iq, wq, dwq, it, wt, dwt)
+    v3, q3, t3 = _plane(a, ix + 3, iq, wq, dwq, it, wt, dwt)
+    return (_d4(wx, v0, v1, v2, v3), _d4(dwx, v0, v1, v2, v3),
+            _d4(wx, q0, q1, q2, q3), _d4(wx, t0, t1, t2, t3))
 
 
 @jit

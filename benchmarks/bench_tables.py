@@ -1,0 +1,104 @@
+"""Benchmark of the bridge tables: compile, build/load, and lookups for 1e7 bridges.
+
+    python benchmarks/bench_tables.py [--preset default] [--n 10000000] [--fake]
+
+Prints the first-call (compile or cache-load) time of the kernels, the table
+build time (when not cached) and load time, and evaluations per second for
+S = 0 and general S. ``--fake`` uses a small analytic stand-in table (no solver
+needed) so the lookup speed can be measured on its own. Timings depend on the
+load of the machine (the development box had 2 shared cores).
+"""
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+
+
+def _fake_table():
+    from pendular.bridge import tables as T
+
+    spec = T.TableSpec(nx=64, nq=24, ntheta=24)
+    x, q, t = T._axes(spec)
+    X, Q, TH = np.meshgrid(x, q, t, indexing="ij")
+    p = -np.cos(TH) * math.sqrt(2 * math.pi) * (1 + 0.3 * np.exp(X / 4)) * (1 + 0.1 * Q)
+    c = 0.5 - 0.3 * np.sin(TH) - Q
+    s = (1 + 0.5 * t)[None, :] * (1 + 0.2 * np.exp(x / 3))[:, None]
+    return T._assemble(spec, p, c, s, build_time_s=0.0)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--n", type=int, default=10_000_000)
+    ap.add_argument("--fake", action="store_true", help="analytic stand-in table (no solver)")
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    from pendular.bridge import tables as T
+    print(f"import                {time.perf_counter() - t0:8.3f} s")
+
+    if args.fake:
+        tab = _fake_table()
+    else:
+        spec = T.PRESETS[args.preset]
+        from pendular.bridge.tables import _default_solver
+        path = T.cache_path(spec, _default_solver().version)
+        cached = path.exists()
+        t0 = time.perf_counter()
+        tab = T.get_table(spec)
+        what = "load (cached)" if cached else "build + save"
+        print(f"table {what:15s} {time.perf_counter() - t0:8.3f} s   ({path})")
+        if cached:
+            print(f"  (build time stored: {tab.build_time_s:.1f} s)")
+        info = T.table_info(tab)
+        print("  errors:", {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in info["errors"].items()})
+
+    n = args.n
+    rng = np.random.default_rng(0)
+    V = np.exp(rng.uniform(tab.x0, tab.x_max, n))
+    th = rng.uniform(tab.t0, min(tab.t_max, math.radians(80)), n)
+    S0 = np.zeros(n)
+    sstar, _ = T.rupture_lookup_many(tab, V[:10], th[:10])  # compile/load rupture kernel
+    P = np.empty(n)
+
+    for name, fn, argv in [
+        ("sliding_P_s0_many", T.sliding_P_s0_many, (tab, V, th, P)),
+        ("sliding_lookup_many S=0", T.sliding_lookup_many, (tab, V, S0, th)),
+    ]:
+        t0 = time.perf_counter()
+        fn(*(a[:10] if isinstance(a, np.ndarray) else a for a in argv))
+        print(f"first call {name:26s} {time.perf_counter() - t0:8.3f} s  (compile, or load from numba cache)")
+        t0 = time.perf_counter()
+        fn(*argv)
+        dt = time.perf_counter() - t0
+        print(f"{name:37s} {dt:8.3f} s for {n:.0e}  -> {n / dt:.3g} /s")
+
+    sstar, _ = T.rupture_lookup_many(tab, V, th)
+    S = sstar * rng.uniform(0, 1, n)
+    for name, fn, argv in [
+        ("sliding_lookup_many general S", T.sliding_lookup_many, (tab, V, S, th)),
+        ("sliding_dPdV_many general S", T.sliding_dPdV_many, (tab, V, S, th)),
+    ]:
+        t0 = time.perf_counter()
+        fn(*(a[:10] if isinstance(a, np.ndarray) else a for a in argv))
+        print(f"first call {name:26s} {time.perf_counter() - t0:8.3f} s")
+        t0 = time.perf_counter()
+        fn(*argv)
+        dt = time.perf_counter() - t0
+        print(f"{name:37s} {dt:8.3f} s for {n:.0e}  -> {n / dt:.3g} /s")
+
+    m = min(n, 1_000_000)
+    _, beta, _ = T.sliding_lookup_many(tab, V[:m], S[:m], th[:m])
+    T.pinned_lookup_many(tab, V[:10], S[:10], beta[:10], th[:10])
+    t0 = time.perf_counter()
+    T.pinned_lookup_many(tab, V[:m], S[:m], beta[:m], th[:m] + 0.05)
+    dt = time.perf_counter() - t0
+    print(f"{'pinned_lookup_many general S':37s} {dt:8.3f} s for {m:.0e}  -> {m / dt:.3g} /s")
+    print(f"threads: NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}")
+
+
+if __name__ == "__main__":
+    main()
