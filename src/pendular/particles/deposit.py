@@ -17,7 +17,7 @@ def random_radii(n: int, r_pol: float, rng: np.random.Generator) -> np.ndarray:
 
 
 def random_deposit(r: np.ndarray, lx: float, ly: float, rng: np.random.Generator, *,
-                   solid_fraction: float = 0.2, z_min: float = 0.0, max_tries: int = 200) -> np.ndarray:
+                   solid_fraction: float = 0.2, z_min: float = 0.0, max_tries: int = 1000) -> np.ndarray:
     """(n, 3) centres of a loose random sequential deposit in [0, lx) x [0, ly) x [z_min, ...).
 
     Beads are placed one by one (largest first) at uniform random positions in a
@@ -25,7 +25,7 @@ def random_deposit(r: np.ndarray, lx: float, ly: float, rng: np.random.Generator
     overlaps (periodic in x, y); the wall z = z_min is not crossed. Raises
     DomainError if a bead cannot be placed in ``max_tries`` attempts.
     """
-    check_range("solid_fraction", solid_fraction, 0.0, 0.35, lo_open=True)
+    check_range("solid_fraction", solid_fraction, 0.0, 0.3, lo_open=True)
     n = r.size
     rmax = float(r.max())
     if min(lx, ly) < 2 * rmax:

@@ -15,6 +15,8 @@ Model (paper, set-up A; SPEC section 5). Liquid moves only through events:
   the two beads and each half is shared equally by the remaining bridges on
   that bead; a bead with no other bridge keeps its half as a film.
 
+The wall is dry: wall contacts form no bridges.
+
 Minimum volume: v_new (R0^3, default 1e-4) is scaled by xi^3 (the Derjaguin
 scaling of the volume with the contact radius Rc = xi R0). 1e-4 R0^3 is the
 pendular-ring volume V = pi beta^4 / 2 (small-volume limit at contact) of a

@@ -10,11 +10,14 @@ from pendular.io.packings import read_prepared
 
 
 def test_prepare_cli_json_and_output(tmp_path):
+    import importlib.util
+
     out = tmp_path / "bed.nc"
+    vtk = ["--vtk", str(tmp_path / "bed")] if importlib.util.find_spec("meshio") else []
     cfg = tmp_path / "c.toml"
     cfg.write_text("[prepare]\nn_beads = 60\nsteps_per_cycle = 50\nmax_settle_s = 0.3\n")
     res = CliRunner().invoke(main, ["prepare", str(cfg), "--cycles", "1", "--seed", "4", "--r-pol", "0.8",
-                                    "--W", "0.02", "--out", str(out), "--json", "--no-progress"])
+                                    "--W", "0.02", "--out", str(out), "--json", "--no-progress", *vtk])
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     for k in ("n_beads", "n_bridges", "packing_fraction", "mean_coordination", "liquid_drift", "wall_s"):
@@ -23,6 +26,8 @@ def test_prepare_cli_json_and_output(tmp_path):
     bed = read_prepared(out)
     assert bed.n_bridges == s["n_bridges"] and bed.config["cycles"] == 1 and bed.config["n_beads"] == 60
     assert np.isfinite(bed.V).all()
+    if vtk:
+        assert (tmp_path / "bed_beads.vtu").stat().st_size > 0 and (tmp_path / "bed_bridges.vtu").exists()
 
 
 def test_prepare_cli_bad_input_is_one_line(tmp_path):

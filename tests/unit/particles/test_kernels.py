@@ -189,3 +189,16 @@ def test_willett_rupture_gap_derjaguin_form():
     except ImportError:
         pytest.skip("pendular.bridge.solver not available yet")
     assert rupture_gap(V, th) == pytest.approx(float(rupture_gap_willett(V, th)), rel=1e-12)
+
+
+def test_random_deposit_has_no_overlaps_and_radii_in_range():
+    from pendular.io.packings import check_packing
+
+    rng = np.random.default_rng(11)
+    r = random_radii(500, 0.8, rng)
+    assert r.min() >= 0.8 and r.max() <= 1.0 and r.std() > 0.03
+    x = random_deposit(r, 9.0, 9.0, rng, solid_fraction=0.25)
+    assert (x[:, 2] - r >= 0).all() and (x[:, :2] >= 0).all() and (x[:, :2] < 9.0).all()
+    check_packing(x, r, np.array([9.0, 9.0, 1e3]), (True, True, False), max_overlap=0.0)
+    with pytest.raises(DomainError, match="r_pol"):
+        random_radii(5, 0.0, rng)
