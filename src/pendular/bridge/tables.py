@@ -17,8 +17,9 @@ where a small bridge's pressure changes from -cos(theta) sqrt(2 pi/V) to
 at V = 1e-10, and need hundreds of nodes).
 
 Stored (smooth, finite and O(1) as V -> 0) on (nx, nq, ntheta):
-  p_hat = P (sqrt(V) + S)     (P sqrt(V) at S = 0; a small bridge has
-                               P ~ -2 cos(theta)/S at S >> sqrt(V), so p_hat spans no decades)
+  p_hat = P D,  D = sqrt(S^2 + 2V/pi)   (-> -2 cos(theta): the thin-gap small bridge
+                has P = -2 cos(theta)/(S + r^2) = -2 cos(theta)/D; p_hat then has no
+                boundary layer in S, only corrections)
   c_hat = (beta/beta_ref - 1) / V^(1/4),  beta_ref^2 = sqrt(S^2 + 2V/pi) - S
 beta_ref is the theta-free leading order of a small bridge (thin-gap volume
 V = pi r^2 S + pi r^4/2 at contact radius r = beta); the contact angle enters
@@ -57,7 +58,7 @@ from pendular._jit import jit, pjit
 from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-4"
+TABLE_FORMAT = "pendular-bridge-table-5"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -82,7 +83,7 @@ STATUS_TEXT = {
     STATUS_NO_CONVERGENCE: "pinned inversion did not converge",
 }
 
-_P_INF = math.sqrt(2.0 * math.pi)          # P sqrt(V) -> -cos(theta) sqrt(2 pi)
+_P_INF = 2.0                               # P D -> -2 cos(theta), i.e. P -> -cos(theta) sqrt(2 pi/V)
 _TWO_PI_INV = 2.0 / math.pi
 _X_TOL = 1e-12                             # relative slack on the x range (round-off of ln/exp)
 _R_TOL = 1e-12                             # S/S* slack (in T/T*) at the rupture gap itself
@@ -94,7 +95,7 @@ class BridgeTable(NamedTuple):
     """Sliding-bridge manifold on a regular (x = ln V, q, theta) grid; numba-typable.
 
     Arrays are float64, C-contiguous: ``p``, ``b`` of shape (nx, nq, ntheta) hold
-    p_hat = P (sqrt(V) + S) and c_hat (module docstring); ``s`` (nx, ntheta)
+    p_hat = P sqrt(S^2 + 2V/pi) and c_hat (module docstring); ``s`` (nx, ntheta)
     holds S*/V^(1/3); ``p0``, ``b0`` (nx, ntheta) are the S = 0 planes (copies for
     the fast path). The trailing floats are build metadata (see :func:`table_info`).
     """
@@ -135,7 +136,7 @@ class TableSpec:
     """
 
     V_min: float = 1e-10
-    V_max: float = 0.3
+    V_max: float = 1.0
     nx: int = 64
     nq: int = 24
     ntheta: int = 24
@@ -385,6 +386,12 @@ def _beta_ref(V, S):
 
 
 @jit
+def _pscale(V, S):
+    """D = sqrt(S^2 + 2V/pi) [R]: -2 cos(theta)/D is the thin-gap small-bridge pressure."""
+    return math.sqrt(S * S + _TWO_PI_INV * V)
+
+
+@jit
 def _dln_beta_ref_dx(V, S):
     """d ln(beta_ref)/d ln V at fixed S (1/4 at S = 0)."""
     a = _TWO_PI_INV * V
@@ -406,7 +413,7 @@ def sliding_lookup(tab, V, S, theta):
     st, pv, bv = _eval_values(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    return pv / (math.sqrt(V) + S), _beta_ref(V, S) * (1.0 + math.sqrt(math.sqrt(V)) * bv), STATUS_OK
+    return pv / _pscale(V, S), _beta_ref(V, S) * (1.0 + math.sqrt(math.sqrt(V)) * bv), STATUS_OK
 
 
 @jit
@@ -419,10 +426,9 @@ def sliding_dPdV(tab, V, S, theta):
     st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    rv = math.sqrt(V)
-    m = rv + S
-    # P = p_hat/m, dm/dx = sqrt(V)/2
-    return pv / m, (px - 0.5 * pv * rv / m) / (m * V), STATUS_OK
+    d = _pscale(V, S)
+    # P = p_hat/D, dD/dx = (V/pi)/D
+    return pv / d, (px - pv * V / (math.pi * d * d)) / (d * V), STATUS_OK
 
 
 @jit
@@ -527,7 +533,7 @@ def pinned_lookup(tab, V, S, beta, theta_guess):
     th, st, pv, _, _, _, _ = _pinned_core(tab, V, S, beta, theta_guess)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, st
-    return th, pv / (math.sqrt(V) + S), st
+    return th, pv / _pscale(V, S), st
 
 
 @jit
@@ -543,14 +549,13 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, 0.0, st
     x = math.log(V)
-    rv = math.sqrt(V)
-    m = rv + S
-    e = math.sqrt(rv)
+    d = _pscale(V, S)
+    e = math.sqrt(math.sqrt(V))
     cv = (beta / _beta_ref(V, S) - 1.0) / e
     # ln beta = ln beta_ref + ln(1 + e c) held fixed: solve for dtheta/dx
     num = _dln_beta_ref_dx(V, S) * (1.0 + e * cv) / e + 0.25 * cv + bx
     dth_dx = -num / bt if bt != 0.0 else 0.0
-    return th, pv / m, (px + pt * dth_dx - 0.5 * pv * rv / m) / (m * V), st
+    return th, pv / d, (px + pt * dth_dx - pv * V / (math.pi * d * d)) / (d * V), st
 
 
 @pjit
@@ -711,6 +716,12 @@ def _values_np(tab, x, S, theta):
     return st, p, b
 
 
+def pscale(V, S):
+    """NumPy twin of the pressure scale D = sqrt(S^2 + 2V/pi) [R]."""
+    V, S = np.asarray(V, dtype=np.float64), np.asarray(S, dtype=np.float64)
+    return np.sqrt(S * S + 2 * V / np.pi)
+
+
 def beta_ref(V, S):
     """theta-free leading-order filling angle [rad] of a small bridge (arrays); see module docstring."""
     V, S = np.asarray(V, dtype=np.float64), np.asarray(S, dtype=np.float64)
@@ -729,8 +740,7 @@ def sliding_lookup_np(tab, V, S, theta):
     st[good] = s2
     okk = s2 == STATUS_OK
     Vg = V[good]
-    m = np.sqrt(Vg) + S[good]
-    P[good] = np.where(okk, p / m, 0.0)
+    P[good] = np.where(okk, p / pscale(Vg, S[good]), 0.0)
     beta[good] = np.where(okk, beta_ref(Vg, S[good]) * (1 + Vg ** 0.25 * b), 0.0)
     return P, beta, st
 
@@ -760,7 +770,7 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
     st[(st == STATUS_OK) & ~((beta > 0) & np.isfinite(beta))] = STATUS_BETA_RANGE
     good = st == STATUS_OK
     xg, Sg = x[good], S[good]
-    mg = np.sqrt(V[good]) + Sg
+    mg = pscale(V[good], Sg)
     target = (beta[good] / beta_ref(V[good], Sg) - 1) / V[good] ** 0.25
 
     def g(th):
@@ -969,8 +979,7 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
             if bad.any():
                 k, j = np.argwhere(bad)[0]
                 _fail("sliding bridge", V[i], S[k, j], t[k], res[k, j, 0])
-            m = math.sqrt(V[i]) + S
-            p[i] = (res[:, :, 1] * m).T
+            p[i] = (res[:, :, 1] * pscale(V[i], S)).T
             b[i] = ((res[:, :, 2] / beta_ref(V[i], S) - 1.0) / V[i] ** 0.25).T
             if bar is not None:
                 bar.update(1)
@@ -1033,7 +1042,7 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
 def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns) -> dict:
     """Interpolation errors vs the exact solver at ``spec.n_check`` random off-grid points.
 
-    Relative errors in P (to max(|P|, 1/(sqrt(V) + S)), as P crosses zero), beta, S*;
+    Relative errors in P (to max(|P|, 1/D), D = sqrt(S^2 + 2V/pi), as P crosses zero), beta, S*;
     absolute error [rad] in theta recovered from
     the exact beta by the pinned inversion. Returns the err_* fields of BridgeTable.
     """
@@ -1045,8 +1054,8 @@ def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns) -> dict
     if np.any(st != 0):
         raise NoSolutionError(f"table lookup failed at {np.count_nonzero(st)} check points (status {np.unique(st)})")
     # P crosses zero (bulging bridges at large V, theta): relative to |P| or, where
-    # that is smaller, to the bridge's pressure scale 1/(sqrt(V) + S)
-    eP = np.abs(P - pts["P"]) / np.maximum(np.abs(pts["P"]), 1.0 / (np.sqrt(V) + S))
+    # that is smaller, to the bridge's pressure scale 1/D, D = sqrt(S^2 + 2V/pi)
+    eP = np.abs(P - pts["P"]) / np.maximum(np.abs(pts["P"]), 1.0 / pscale(V, S))
     eb = np.abs(beta / pts["beta"] - 1.0)
     es = np.abs(sl / pts["Sstar"] - 1.0)
     okp = stp == 0  # exact beta may invert to just outside the range at the theta edges
