@@ -87,6 +87,9 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
 
         write_bed_vtk(bed, vtk_prefix)
     summary = bed.summary()
+    if not summary["settled"]:
+        click.echo(f"warning: the bed did not settle within max_settle_s = {cfg.max_settle_s} s "
+                   f"(kinetic energy above settle_ke = {cfg.settle_ke:g})", err=True)
     if as_json:
         from pendular.cli import echo_json
 

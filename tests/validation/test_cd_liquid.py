@@ -70,3 +70,9 @@ def test_wall_motion_from_gamma_and_amplitude_agree():
     w2 = WallMotion.from_amplitude(amp, f, R0)
     assert w2.amplitude == pytest.approx(amp / R0, rel=1e-12) and w2.omega == pytest.approx(w.omega, rel=1e-12)
     assert PrepareConfig(amplitude_m=amp).wall.gamma == pytest.approx(3.0, rel=1e-12)
+
+
+def test_too_coarse_time_step_for_wall_motion_is_rejected():
+    with pytest.raises(DomainError, match="steps_per_cycle >= "):
+        PrepareConfig(frequency_hz=20.0, gamma=3.0, steps_per_cycle=200)
+    PrepareConfig(frequency_hz=20.0, gamma=3.0, steps_per_cycle=450)

@@ -89,6 +89,13 @@ class PrepareConfig:
         for name in ("n_beads", "cycles", "seed", "steps_per_cycle", "max_iter"):
             if int(getattr(self, name)) != getattr(self, name):
                 raise DomainError(f"{name} = {getattr(self, name)!r} must be an integer")
+        # CD linearises the gaps over a step: the wall must move only a small
+        # fraction of a bead radius per step (A omega dt = 2 pi A / steps_per_cycle)
+        step_move = 2 * math.pi * self.wall.amplitude / self.steps_per_cycle
+        if self.cycles > 0 and step_move > 0.1:
+            need = math.ceil(2 * math.pi * self.wall.amplitude / 0.1)
+            raise DomainError(f"steps_per_cycle = {self.steps_per_cycle} lets the wall move {step_move:.3g} R+ per "
+                              f"step (allowed <= 0.1 R+); use steps_per_cycle >= {need}")
 
     @property
     def t_g_s(self) -> float:

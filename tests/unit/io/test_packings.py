@@ -108,7 +108,7 @@ def test_small_dem_overlap_is_accepted_below_limit(tmp_path):
 def test_prepared_bed_netcdf_round_trip(tmp_path):
     from pendular.particles.prepare import PrepareConfig, prepare
 
-    bed = prepare(PrepareConfig(n_beads=60, cycles=1, steps_per_cycle=50, seed=5, max_settle_s=0.3))
+    bed = prepare(PrepareConfig(n_beads=60, cycles=1, steps_per_cycle=100, seed=5, max_settle_s=0.3))
     f = tmp_path / "bed.nc"
     bed.save(f)
     b2 = read_prepared(f)

@@ -15,7 +15,7 @@ def test_prepare_cli_json_and_output(tmp_path):
     out = tmp_path / "bed.nc"
     vtk = ["--vtk", str(tmp_path / "bed")] if importlib.util.find_spec("meshio") else []
     cfg = tmp_path / "c.toml"
-    cfg.write_text("[prepare]\nn_beads = 60\nsteps_per_cycle = 50\nmax_settle_s = 0.3\n")
+    cfg.write_text("[prepare]\nn_beads = 60\nsteps_per_cycle = 100\nmax_settle_s = 0.3\n")
     res = CliRunner().invoke(main, ["prepare", str(cfg), "--cycles", "1", "--seed", "4", "--r-pol", "0.8",
                                     "--W", "0.02", "--out", str(out), "--json", "--no-progress", *vtk])
     assert res.exit_code == 0, res.output
