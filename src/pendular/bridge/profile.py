@@ -63,7 +63,9 @@ _R_DRIFT = 15  # first-integral drift, relative
 _R_S = 16      # arc length of the half profile
 _R_G = 17      # G = g/2 at the event (signed gap to the sphere; 0 for the sphere event)
 _R_DG = 18     # 18, 19, 20: dG/d(r0, P, S)
-_R_N = 21
+_R_NSTEP = 21  # accepted + rejected integration steps (diagnostic)
+_R_NEV = 22    # iterations of the event location (diagnostic)
+_R_N = 23
 _NY = 12
 _HALF_PI = 0.5 * math.pi
 _A_MAX = 0.95 * math.pi
@@ -227,7 +229,9 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     gsign = 1.0 if event == 0 else -1.0  # the event function starts positive (0) / negative (1)
     g *= gsign
     found = False
-    for _ in range(4000):
+    nstep = 0
+    for _ in range(2000):
+        nstep += 1
         _step(y, k0, h, P, K, ytmp, ynew)
         err = _err_norm(K, h, scale)
         if not (err <= 1.0):  # also catches NaN from r <= 0 inside a stage
@@ -252,6 +256,10 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
         if abs(ynew[2]) >= _A_MAX:
             res[_R_STATUS] = 2
             return
+        # Past the sphere's equator or far outside it: this profile cannot make a bridge.
+        if ynew[0] > 1.0 + 0.5 * S or ynew[1] > 2.0:
+            res[_R_STATUS] = 3
+            return
         s += h
         for j in range(_NY):
             y[j] = ynew[j]
@@ -269,7 +277,9 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     lo = 0.0
     hi = h
     tau = h * g / (g - gnew)
+    nev = 0
     for _ in range(60):
+        nev += 1
         _step(y, k0, tau, P, K, ytmp, yev)
         gt, dg = _event_fn(event, yev[0], yev[1], yev[2], P, S, target)
         gt *= gsign
@@ -352,6 +362,8 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     c1 = r * math.cos(a) - 0.5 * P * r * r
     res[_R_DRIFT] = (c1 - c0) / r0
     res[_R_S] = s
+    res[_R_NSTEP] = nstep
+    res[_R_NEV] = nev
     for i in range(_R_N):
         if not (abs(res[i]) < 1e300):
             res[_R_STATUS] = 5
@@ -786,11 +798,12 @@ def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
     h = 0.05
     for _ in range(2000):
         if not _arc_point(mode, V, theta, xa, ta, h, c, tol, Ls, res, xt, tt) or \
-                tt[0] * ta[0] + tt[1] * ta[1] + tt[2] * ta[2] < 0.9 or xt[2] < 0.0:
+                tt[0] * ta[0] + tt[1] * ta[1] + tt[2] * ta[2] < 0.98 or xt[2] < 0.0:
             h *= 0.5
             if h < 1e-10:
                 return NOT_CONVERGED, 0, 0.0
             continue
+        dot = tt[0] * ta[0] + tt[1] * ta[1] + tt[2] * ta[2]
         if _det_rp(mode, V, Ls, res) <= 0.0:
             xb[:] = xt
             return OK, 1, h
@@ -798,8 +811,22 @@ def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
             xb[:] = xt
             return OK, 2, h
         xa[:] = xt
-        ta[:] = tt
-        h = min(1.5 * h, 0.3)
+        # Rescale the unknowns to the current point (r0 shrinks and P changes by orders of
+        # magnitude along the family) and carry the tangent over to the new scales.
+        nrm = 0.0
+        for i in range(3):
+            ta[i] = tt[i] * c[i]
+        c[0] = xt[0]
+        c[1] = abs(xt[1]) + 1.0 / xt[0]
+        c[2] = xt[0] + xt[2]
+        for i in range(3):
+            ta[i] /= c[i]
+            nrm += ta[i] * ta[i]
+        nrm = math.sqrt(nrm)
+        for i in range(3):
+            ta[i] /= nrm
+        if dot > 0.995:
+            h = min(1.5 * h, 0.3)
     return NOT_CONVERGED, 0, 0.0
 
 
@@ -1109,3 +1136,34 @@ def profile_points_nb(r0, P, S, n, tol=TOL):
         zs[i + 1] = y[0]
         rs[i + 1] = y[1]
     return zs, rs
+
+
+def shoot_reference(r0: float, P: float, S: float, rtol: float = 1e-12) -> dict:
+    """Plain SciPy twin of the shot kernel (slow reference path, for tests).
+
+    Integrates the same meridian ODE with scipy.integrate.solve_ivp (DOP853) and
+    its event location, without the variational equations.  Returns a dict with
+    beta, a (tangent angle at the contact), V, z, r and the half arc length s.
+    """
+    from scipy.integrate import solve_ivp
+
+    def rhs(_s, y):
+        r, a = y[1], y[2]
+        return [math.cos(a), math.sin(a), math.cos(a) / r - P, math.pi * r * r * math.cos(a)]
+
+    def hit(_s, y):
+        u = 0.5 * S - y[0]
+        return y[1] * y[1] + u * (2.0 + u)
+
+    hit.terminal = True
+    hit.direction = -1
+    ls = r0 if P == 0.0 else min(r0, 1.0 / abs(P))
+    sol = solve_ivp(rhs, (0.0, 2.5 + S), [0.0, r0, 0.0, 0.0], method="DOP853", rtol=rtol,
+                    atol=[rtol * ls, rtol * ls, rtol, rtol * max(r0 ** 3, 1e-300)], events=hit)
+    if sol.status != 1 or not sol.t_events[0].size:
+        raise RuntimeError(f"reference shot r0 = {r0!r}, P = {P!r}, S = {S!r} did not reach the sphere")
+    z, r, a, vol = sol.y_events[0][0]
+    beta = math.atan2(r, 1.0 + 0.5 * S - z)
+    h = 2.0 * math.sin(0.5 * beta) ** 2
+    return {"beta": beta, "a": a, "V": 2.0 * (vol - math.pi * h * h * (3.0 - h) / 3.0), "z": z, "r": r,
+            "s": float(sol.t_events[0][0])}

@@ -1,0 +1,70 @@
+"""Derjaguin scaling of the equal-sphere bridge to beads of unequal radii.
+
+Model paper, sec. "Capillary bridges" (after Willett et al., Langmuir 16, 9396
+(2000)): with the Derjaguin radius R_c = 2 R1 R2 / (R1 + R2) and xi = R_c / R0,
+
+    P(V, S, theta)   = P0(V / xi^3, S / xi, theta) / xi
+    P~(V, S, beta)   = P~0(V / xi^3, S / xi, beta) / xi
+    S*(V, theta)     = xi S0*(V / xi^3, theta)
+
+where the subscript 0 denotes the bridge between two unit spheres.  Angles are
+unchanged; lengths (neck radius) scale with xi, the force (gamma x length) with xi.
+All lengths here are in units of R0.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pendular.bridge import profile as _pr
+from pendular.bridge import solver
+from pendular.bridge.solver import BridgeSolution
+from pendular.errors import check_range
+
+__all__ = [
+    "derjaguin_xi", "scale_solution", "solve_sliding_scaled", "solve_pinned_scaled",
+    "rupture_gap_exact_scaled", "rupture_gap_willett_scaled",
+]
+
+
+def derjaguin_xi(R1: float, R2: float) -> float:
+    """xi = R_c / R0 = 2 R1 R2 / (R1 + R2) for bead radii R1, R2 [R0]."""
+    R1 = check_range("R1", R1, 0.0, math.inf, lo_open=True, hi_open=True, unit="R0")
+    R2 = check_range("R2", R2, 0.0, math.inf, lo_open=True, hi_open=True, unit="R0")
+    return 2.0 * R1 * R2 / (R1 + R2)
+
+
+def _xi(xi: float) -> float:
+    return check_range("xi", xi, 0.0, math.inf, lo_open=True, hi_open=True)
+
+
+def scale_solution(sol0: BridgeSolution, xi: float) -> BridgeSolution:
+    """Map a unit-sphere solution to spheres of radius xi [R0]: V xi^3, S xi, P / xi, r xi, force xi."""
+    xi = _xi(xi)
+    return BridgeSolution(V=sol0.V * xi ** 3, S=sol0.S * xi, P=sol0.P / xi, beta=sol0.beta,
+                          theta=sol0.theta, r_neck=sol0.r_neck * xi, force=sol0.force * xi,
+                          mode=sol0.mode)
+
+
+def solve_sliding_scaled(V: float, S: float, theta: float, xi: float, *, tol: float = _pr.TOL) -> BridgeSolution:
+    """Sliding bridge of volume V [R0^3] at gap S [R0] between beads with Derjaguin factor xi."""
+    xi = _xi(xi)
+    return scale_solution(solver.solve_sliding(V / xi ** 3, S / xi, theta, tol=tol), xi)
+
+
+def solve_pinned_scaled(V: float, S: float, beta: float, xi: float, *, tol: float = _pr.TOL) -> BridgeSolution:
+    """Pinned bridge of volume V [R0^3] at gap S [R0] and filling angle beta, Derjaguin factor xi."""
+    xi = _xi(xi)
+    return scale_solution(solver.solve_pinned(V / xi ** 3, S / xi, beta, tol=tol), xi)
+
+
+def rupture_gap_exact_scaled(V: float, theta: float, xi: float, *, tol: float = _pr.TOL) -> float:
+    """S* = xi S0*(V / xi^3, theta) [R0] with the exact unit-sphere rupture gap S0*."""
+    xi = _xi(xi)
+    return xi * solver.rupture_gap_exact(V / xi ** 3, theta, tol=tol)
+
+
+def rupture_gap_willett_scaled(V: float, theta: float, xi: float) -> float:
+    """S* = xi S0*(V / xi^3, theta) [R0] with Willett's S0* = (1 + theta/2) V^(1/3)."""
+    xi = _xi(xi)
+    return xi * solver.rupture_gap_willett(V / xi ** 3, theta)
