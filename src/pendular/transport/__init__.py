@@ -1,1 +1,9 @@
-"""pendular.transport"""
+"""pendular.transport: bridge-volume dynamics (right-hand sides, integrators, run loop)."""
+
+from pendular.transport.diffusion import EffectiveDiffusion, effective_diffusion
+from pendular.transport.integrators import INTEGRATORS, TransportProblem, get_integrator, register
+from pendular.transport.simulate import SimulationResult, simulate
+from pendular.transport.state import IntegrationError, TransportParams, TransportState, initial_state
+
+__all__ = ["effective_diffusion", "EffectiveDiffusion", "INTEGRATORS", "TransportProblem", "get_integrator", "register", "simulate",
+           "SimulationResult", "IntegrationError", "TransportParams", "TransportState", "initial_state"]

@@ -1,0 +1,284 @@
+"""Numba kernels of the transport engine (parallel over bridges, deterministic sums).
+
+All loops over bridges are split into a fixed number of contiguous chunks
+(``_NCHUNK``) processed in ``prange``; per-chunk partial results (sums, maxima,
+first failing bridge) are combined serially in chunk order. The result is then
+bit-for-bit independent of the number of threads, which the bit-for-bit
+restart guarantee needs.
+
+Array shapes: ``n`` bridges, ``m`` beads. Per-bridge parameters ``S``, ``xi``
+and the per-bead conductance ``C`` have length n (m) or 1 (uniform), read with a
+stride of 1 or 0.
+
+Failure codes returned with the first failing bridge index (-1 = none):
+``FAIL_VOLUME`` (trial volume <= 0 or NaN), ``FAIL_TABLE`` (the hysteresis /
+table kernel returned a nonzero status), ``FAIL_NONFINITE`` (a pressure or
+flux that is NaN/inf).
+"""
+
+import numpy as np
+from numba import prange
+
+from pendular._jit import jit, pjit
+from pendular.hysteresis import initial_state, trial_state
+
+FAIL_NONE = 0
+FAIL_VOLUME = 1
+FAIL_TABLE = 2
+FAIL_NONFINITE = 3
+
+_NCHUNK = 64
+
+
+@jit
+def _nchunks(n):
+    """Number of chunks and chunk length for n items (fixed partition)."""
+    nch = _NCHUNK if n >= _NCHUNK else max(n, 1)
+    return nch, (n + nch - 1) // nch
+
+
+@jit
+def _first_bad(bad, code):
+    """First failing index over chunks (chunks are ordered by bridge index)."""
+    for c in range(bad.shape[0]):
+        if bad[c] >= 0:
+            return bad[c], code[c]
+    return -1, FAIL_NONE
+
+
+@pjit
+def trial_pressures(tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
+    """P[i] = trial pressure of bridge i at volume V0[i] + cD D[i] from its committed (beta, theta).
+
+    Returns (first failing bridge or -1, failure code). P [gamma/R0], (n,).
+    """
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            v = V0[i] + cD * D[i]
+            if not (v > 0.0):
+                bad[c] = i
+                code[c] = FAIL_VOLUME if v == v else FAIL_NONFINITE
+                break
+            _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                         theta_r, theta_a)
+            if st != 0:
+                bad[c] = i
+                code[c] = FAIL_TABLE
+                break
+            if not np.isfinite(p):
+                bad[c] = i
+                code[c] = FAIL_NONFINITE
+                break
+            P[i] = p
+    return _first_bad(bad, code)
+
+
+@pjit
+def commit(tab, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P):
+    """Accept a step: V0 += cD D, and the return-mapped (mode, beta, theta, P) at the new volume.
+
+    Call only after :func:`trial_pressures` succeeded at the same volumes (the
+    trial is deterministic, so this cannot fail); returns the number of failures (0).
+    """
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    nbad = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            v = V0[i] + cD * D[i]
+            md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                           theta_r, theta_a)
+            if st != 0:
+                nbad[c] += 1
+            V0[i] = v
+            beta[i] = b
+            theta[i] = th
+            mode[i] = md
+            P[i] = p
+    return nbad.sum()
+
+
+@pjit
+def bead_sums(a_ptr, b_ptr, b_perm, P, Sigma):
+    """Sigma[a] = sum of P over the bridges on bead a (gather, fixed order). (m,)."""
+    m = Sigma.shape[0]
+    for a in prange(m):
+        s = 0.0
+        for i in range(a_ptr[a], a_ptr[a + 1]):
+            s += P[i]
+        for k in range(b_ptr[a], b_ptr[a + 1]):
+            s += P[b_perm[k]]
+        Sigma[a] = s
+
+
+@pjit
+def chunked_sum(x):
+    """Sum of x in a fixed chunk order (deterministic)."""
+    n = x.shape[0]
+    nch, size = _nchunks(n)
+    part = np.zeros(nch)
+    for c in prange(nch):
+        s = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            s += x[i]
+        part[c] = s
+    tot = 0.0
+    for c in range(nch):
+        tot += part[c]
+    return tot
+
+
+@jit
+def _flux(model, i, bead_a, bead_b, nb, C, sC, P, Sigma, Pbar, CNc):
+    """dV_i/dt: network (model 0) C_a(Sigma_a - n_a P_i) + C_b(Sigma_b - n_b P_i); mean field (1) C<N_c>(<P> - P_i)."""
+    if model == 0:
+        a = bead_a[i]
+        b = bead_b[i]
+        p = P[i]
+        return C[a * sC] * (Sigma[a] - nb[a] * p) + C[b * sC] * (Sigma[b] - nb[b] * p)
+    return CNc * (Pbar - P[i])
+
+
+@pjit
+def rhs(model, bead_a, bead_b, nb, C, P, Sigma, Pbar, CNc, F):
+    """F = dV/dt from pressures P and bead sums Sigma (or the mean <P> for the mean field). (n,).
+
+    Returns (first bridge with a non-finite flux or -1, code).
+    """
+    n = P.shape[0]
+    sC = 1 if C.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            f = _flux(model, i, bead_a, bead_b, nb, C, sC, P, Sigma, Pbar, CNc)
+            if not np.isfinite(f) and bad[c] < 0:
+                bad[c] = i
+                code[c] = FAIL_NONFINITE
+            F[i] = f
+    return _first_bad(bad, code)
+
+
+@pjit
+def stage(model, bead_a, bead_b, nb, C, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu, nu, mut, gt, h):
+    """One Runge-Kutta-Chebyshev stage on volume increments, in place in Dcur.
+
+    Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), with F(P) the flux from the
+    pressures P at the previous stage (fused: no flux array is stored).
+    Returns (first bridge with a non-finite increment or -1, code).
+    """
+    n = P.shape[0]
+    sC = 1 if C.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            f = _flux(model, i, bead_a, bead_b, nb, C, sC, P, Sigma, Pbar, CNc)
+            d = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f + gt * F0[i])
+            if not np.isfinite(d) and bad[c] < 0:
+                bad[c] = i
+                code[c] = FAIL_NONFINITE
+            Dcur[i] = d
+    return _first_bad(bad, code)
+
+
+@pjit
+def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b, nb, C, rel):
+    """max_i w_i |dP/dV|_i over bridges, the local Lipschitz constant of the trial pressure.
+
+    |dP/dV| is the larger of the two one-sided difference quotients at V0 (step
+    rel V0), so a kink of the return mapping at the committed state (e.g. the
+    steeper pinned branch of an advancing bridge) is covered. w_i is the
+    conductance-weighted degree C_a (n_a - 1) + C_b (n_b - 1) (network) or 1
+    (mean field). Returns (value, first failing bridge or -1, code).
+    """
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    sC = 1 if C.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    part = np.zeros(nch)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        mx = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            v = V0[i]
+            dv = rel * v
+            s_ = S[i * sS]
+            x_ = xi[i * sX]
+            _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            if st1 != 0 or st2 != 0:
+                bad[c] = i
+                code[c] = FAIL_TABLE
+                break
+            k = max(abs(pp - P0[i]), abs(P0[i] - pm)) / dv
+            if model == 0:
+                a = bead_a[i]
+                b = bead_b[i]
+                k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+            if not np.isfinite(k):
+                bad[c] = i
+                code[c] = FAIL_NONFINITE
+                break
+            if k > mx:
+                mx = k
+        part[c] = mx
+    i, cd = _first_bad(bad, code)
+    return part.max(), i, cd
+
+
+@pjit
+def rkc_error_sq(V0, D, F0, F1, h, atol, rtol):
+    """Sum over bridges of (est_i / (atol + rtol max(|y_n|, |y_n+1|)))^2, RKC2 error estimate.
+
+    est = (12 (y_n - y_n+1) + 6 h (F(y_n) + F(y_n+1))) / 15 (Sommeijer, Shampine &
+    Verwer, J. Comput. Appl. Math. 88, 315 (1998)), with y_n+1 - y_n = D.
+    """
+    n = V0.shape[0]
+    nch, size = _nchunks(n)
+    part = np.zeros(nch)
+    for c in prange(nch):
+        s = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            est = (-12.0 * D[i] + 6.0 * h * (F0[i] + F1[i])) / 15.0
+            w = atol + rtol * max(abs(V0[i]), abs(V0[i] + D[i]))
+            r = est / w
+            s += r * r
+        part[c] = s
+    tot = 0.0
+    for c in range(nch):
+        tot += part[c]
+    return tot
+
+
+@pjit
+def initial_states(tab, V, S, xi, theta, beta_out, P_out):
+    """Sliding bridges at contact angle theta [rad]: beta_out, P_out (n,); returns (bad, code)."""
+    n = V.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            b, p, st = initial_state(tab, V[i], S[i * sS], xi[i * sX], theta)
+            if st != 0 or not np.isfinite(p):
+                bad[c] = i
+                code[c] = FAIL_TABLE if st != 0 else FAIL_NONFINITE
+                break
+            beta_out[i] = b
+            P_out[i] = p
+    return _first_bad(bad, code)

@@ -1,0 +1,335 @@
+"""Time integrators of the bridge-volume ODE, registered by name.
+
+The ODE is dV/dt = F(V) = -L P(V), with L the (conductance-weighted) graph
+Laplacian of the bridge network or of the mean field, and P(V) the trial
+pressure of the contact-line return mapping evaluated from the *committed*
+state (a pure function of V within a step; docs/DESIGN.md "Hysteresis").
+Every scheme below evaluates trials at each stage and commits the return-mapped
+state only when a step is accepted, so theta stays in [theta_r, theta_a].
+
+Conservation: every stage increment is a linear combination of flux vectors
+F, each of which sums to zero over the bridges (bead sums: sum_i F_i =
+sum_a C_a (n_a Sigma_a - n_a Sigma_a)); stages are stored as increments
+D = Y - V_n so the total volume changes only by the round-off of those sums.
+
+Stiffness bound: the Jacobian -L diag(dP/dV) has real non-positive eigenvalues
+(it is similar to -D^1/2 L D^1/2); by Gershgorin's theorem on its columns its
+spectral radius is at most rho = 2 max_i deg_i |dP/dV|_i (network) and
+C <N_c> max_i |dP/dV|_i (mean field: ||I - 11^T/n|| = 1). |dP/dV| is bounded by
+one-sided differences of the trial pressure on both sides of the committed
+volume, so the kink at a mode switch is covered.
+
+A scheme is a class with ``name``, ``order``, ``__init__(problem)`` and
+``step(state, t_stop)`` (one accepted step, not beyond t_stop), registered
+with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pendular.backends.numba_kernels import FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
+from pendular.errors import ConfigError
+from pendular.transport.state import IntegrationError
+
+__all__ = ["INTEGRATORS", "register", "get_integrator", "TransportProblem", "rkc_coefficients"]
+
+INTEGRATORS: dict = {}
+
+_REASON = {FAIL_VOLUME: "a bridge volume would become <= 0",
+           FAIL_TABLE: "a bridge left the bridge table (no bridge for its V, S)",
+           FAIL_NONFINITE: "NaN/inf in a pressure or flux"}
+
+
+def register(name: str, citation: str = ""):
+    """Class decorator adding an integrator to :data:`INTEGRATORS` under ``name``."""
+    def deco(cls):
+        cls.name = name
+        cls.citation = citation
+        INTEGRATORS[name] = cls
+        return cls
+    return deco
+
+
+def get_integrator(name: str):
+    """Integrator class by name; ConfigError listing the known names otherwise."""
+    try:
+        return INTEGRATORS[name]
+    except KeyError:
+        raise ConfigError(f"integrator = {name!r} is not one of {', '.join(sorted(INTEGRATORS))}") from None
+
+
+class TransportProblem:
+    """Everything fixed during a run: network, table, backend, model and parameters.
+
+    model: "network" (bead sums) or "meanfield" (dV_i/dt = C <N_c> (<P> - P_i)).
+    Holds the per-bead work array Sigma (m,).
+    """
+
+    def __init__(self, network, tab, params, *, model="network", backend=None, atol=None):
+        from pendular.backends import get_backend
+
+        if model not in ("network", "meanfield"):
+            raise ConfigError(f"model = {model!r} is not one of network, meanfield")
+        self.net = network
+        self.tab = tab
+        self.params = params
+        self.model = model
+        self.model_id = 0 if model == "network" else 1
+        self.backend = get_backend("numba" if backend is None else backend)
+        self.CNc = params.C_meanfield * network.mean_coordination()
+        self.rho_factor = 2.0 if self.model_id == 0 else self.CNc
+        self.atol = atol
+        self.Sigma = np.zeros(network.n_beads if self.model_id == 0 else 1)
+        self.Pbar = 0.0
+
+    # --- building blocks used by the schemes ---------------------------------------------
+    def fail(self, st, index, code, when=""):
+        """Raise IntegrationError for bridge ``index`` at the state's time."""
+        raise IntegrationError(
+            f"{_REASON.get(code, 'failure')} at bridge {index} (V = {st.V[index]:.6g}) "
+            f"at t = {st.t:.9g}{when}; the last good state is kept",
+            t=st.t, index=int(index), reason=_REASON.get(code, "failure"), state=None)
+
+    def flux_prepare(self, P):
+        """Bead sums (network) or the mean pressure (mean field) of pressures P."""
+        if self.model_id == 0:
+            self.backend.bead_sums(self.net, P, self.Sigma)
+        else:
+            self.Pbar = self.backend.total(P) / P.shape[0]
+
+    def flux(self, st, P, F):
+        """F = dV/dt at pressures P; raises on non-finite fluxes."""
+        self.flux_prepare(P)
+        bad, code = self.backend.rhs(self.model_id, self.net, P, self.Sigma, self.Pbar, self.CNc, F)
+        st.n_rhs += 1
+        if bad >= 0:
+            self.fail(st, bad, code)
+
+    def trial(self, st, D, cD, P):
+        """P = trial pressures at V + cD D; returns (bad, code) without raising."""
+        st.n_trials += 1
+        p = self.params
+        return self.backend.trial_pressures(self.tab, self.net, st.V, D, cD, st.beta, st.theta,
+                                            p.theta_r, p.theta_a, P)
+
+    def spectral_bound(self, st):
+        """rho >= spectral radius of dF/dV at the committed state (see module docstring)."""
+        p = self.params
+        st.n_trials += 2
+        v, bad, code = self.backend.stiffness(self.model_id, self.tab, self.net, st.V, st.beta,
+                                              st.theta, p.theta_r, p.theta_a, st.P, p.fd_rel)
+        if bad >= 0:
+            self.fail(st, bad, code, " (stiffness bound)")
+        return self.rho_factor * v
+
+    def commit(self, st, D, cD):
+        """Accept V + cD D and its return-mapped state (call after a successful trial there)."""
+        p = self.params
+        st.n_trials += 1
+        nbad = self.backend.commit(self.tab, self.net, st.V, D, cD, st.beta, st.theta, st.mode,
+                                   p.theta_r, p.theta_a, st.P)
+        if nbad:  # cannot happen: the trial at the same volumes succeeded
+            raise RuntimeError(f"{nbad} bridges failed at commit after a successful trial")
+
+    def restore_pressures(self, st):
+        """Recompute the committed pressures (after a rejected stage overwrote st.P)."""
+        bad, code = self.trial(st, st.V, 0.0, st.P)
+        if bad >= 0:
+            self.fail(st, bad, code)
+
+
+def _advance_time(st, h, t_stop):
+    """t + h, snapped to t_stop when within round-off of it."""
+    t_new = st.t + h
+    if abs(t_stop - t_new) <= 4e-16 * max(abs(t_stop), 1.0):
+        t_new = t_stop
+    return t_new
+
+
+@register("euler", "forward Euler, as used in the model paper (the reference)")
+class ForwardEuler:
+    """Forward Euler with the step h = cfl * 2 / rho from the Gershgorin spectral bound.
+
+    Linear stability of forward Euler needs h rho_true <= 2; rho >= rho_true, so
+    any cfl <= 1 is stable. A step that would make a volume <= 0 is halved.
+    Costs per step: 1 flux, 2 trials for the bound, 1 trial + 1 commit.
+    """
+
+    order = 1
+
+    def __init__(self, problem: TransportProblem):
+        self.pb = problem
+        self.F = np.zeros(problem.net.n_bridges)
+
+    def step(self, st, t_stop):
+        pb = self.pb
+        pb.flux(st, st.P, self.F)
+        rho = pb.spectral_bound(st)
+        h_stab = pb.params.cfl * 2.0 / rho if rho > 0 else math.inf
+        h = min(h_stab, pb.params.h_max, t_stop - st.t)
+        if not math.isfinite(h):
+            raise IntegrationError("no finite time step: the system is at rest and t_stop is infinite",
+                                   t=st.t, index=-1, reason="no finite step")
+        for _ in range(60):
+            bad, code = pb.trial(st, self.F, h, st.P)
+            if bad < 0:
+                break
+            if code == FAIL_NONFINITE:
+                pb.restore_pressures(st)
+                pb.fail(st, bad, code)
+            st.n_rejected += 1
+            h *= 0.5
+        else:
+            pb.restore_pressures(st)
+            pb.fail(st, bad, code, " (step halved 60 times)")
+        pb.commit(st, self.F, h)
+        st.t = _advance_time(st, h, t_stop)
+        st.h = h
+        st.n_steps += 1
+
+
+def rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
+    """Coefficients of the s-stage second-order Runge-Kutta-Chebyshev method (s >= 2).
+
+    Returns (mut1, mu, nu, mut, gt, beta_s): stage 1 is Y1 = Y0 + mut1 h F0 and for
+    j = 2..s  Y_j = (1-mu_j-nu_j) Y0 + mu_j Y_{j-1} + nu_j Y_{j-2} + mut_j h F(Y_{j-1})
+    + gt_j h F0 (arrays indexed by j); beta_s = (w0 + 1) T_s''(w0) / T_s'(w0) is the
+    length of the real stability interval [-beta_s, 0] (about 0.653 s^2).
+    Sommeijer, Shampine & Verwer, J. Comput. Appl. Math. 88, 315 (1998); Verwer,
+    Hundsdorfer & Sommeijer, Numer. Math. 57, 157 (1990), damping eps = 2/13.
+    """
+    if s < 2:
+        raise ConfigError(f"RKC stage count s = {s} is outside the allowed range [2, inf)")
+    w0 = 1.0 + eps / (s * s)
+    T = np.zeros(s + 1)
+    dT = np.zeros(s + 1)
+    ddT = np.zeros(s + 1)
+    T[0], T[1] = 1.0, w0
+    dT[1] = 1.0
+    for j in range(2, s + 1):
+        T[j] = 2.0 * w0 * T[j - 1] - T[j - 2]
+        dT[j] = 2.0 * T[j - 1] + 2.0 * w0 * dT[j - 1] - dT[j - 2]
+        ddT[j] = 4.0 * dT[j - 1] + 2.0 * w0 * ddT[j - 1] - ddT[j - 2]
+    w1 = dT[s] / ddT[s]
+    b = np.zeros(s + 1)
+    b[2:] = ddT[2:] / dT[2:] ** 2
+    b[0] = b[1] = b[2]
+    mu = np.zeros(s + 1)
+    nu = np.zeros(s + 1)
+    mut = np.zeros(s + 1)
+    gt = np.zeros(s + 1)
+    for j in range(2, s + 1):
+        mu[j] = 2.0 * b[j] * w0 / b[j - 1]
+        nu[j] = -b[j] / b[j - 2]
+        mut[j] = 2.0 * b[j] * w1 / b[j - 1]
+        gt[j] = -(1.0 - b[j - 1] * T[j - 1]) * mut[j]
+    return b[1] * w1, mu, nu, mut, gt, (w0 + 1.0) * ddT[s] / dT[s]
+
+
+@register("rkc", "RKC2: Sommeijer, Shampine & Verwer, J. Comput. Appl. Math. 88, 315 (1998)")
+class RKC2:
+    """Second-order Runge-Kutta-Chebyshev with adaptive stage count and error control.
+
+    The stage count s is the smallest with stability interval beta_s >= h rho
+    (s = 1 + floor(sqrt(1 + 1.54 h rho)) as in the authors' code), so the cost
+    per unit time grows like sqrt(rho) instead of rho for forward Euler. The
+    step is controlled by the scheme's embedded error estimate in the RMS norm
+    with weights atol + rtol |V_i| (accept at err <= 1, h_new = h min(10,
+    max(0.1, 0.8 err^-1/3))). Steps that would make a volume <= 0 in any stage
+    are rejected and halved. Memory: 3 float64 work arrays (two stage
+    increments and F0) besides the state.
+    """
+
+    order = 2
+
+    def __init__(self, problem: TransportProblem):
+        n = problem.net.n_bridges
+        self.pb = problem
+        self.F0 = np.zeros(n)
+        self.Da = np.zeros(n)
+        self.Db = np.zeros(n)
+        self._coef = {}
+
+    def _coefficients(self, s):
+        c = self._coef.get(s)
+        if c is None:
+            if len(self._coef) > 256:
+                self._coef.clear()
+            c = self._coef[s] = rkc_coefficients(s)
+        return c
+
+    def _attempt(self, st, h, s):
+        """One RKC step of size h with s stages; returns (err or None on failure, bad, code)."""
+        pb = self.pb
+        be = pb.backend
+        mut1, mu, nu, mut, gt, _ = self._coefficients(s)
+        Dprev, Dcur = self.Da, self.Db
+        Dcur.fill(0.0)                    # D_0 = 0
+        np.multiply(self.F0, mut1 * h, out=Dprev)  # D_1
+        for j in range(2, s + 1):
+            bad, code = pb.trial(st, Dprev, 1.0, st.P)
+            if bad >= 0:
+                return None, bad, code
+            pb.flux_prepare(st.P)
+            bad, code = be.stage(pb.model_id, pb.net, st.P, pb.Sigma, pb.Pbar, pb.CNc, Dprev, Dcur,
+                                 self.F0, mu[j], nu[j], mut[j], gt[j], h)
+            st.n_rhs += 1
+            if bad >= 0:
+                return None, bad, code
+            Dprev, Dcur = Dcur, Dprev
+        # Dprev = D_s; F(Y_s) into the free buffer for the error estimate
+        bad, code = pb.trial(st, Dprev, 1.0, st.P)
+        if bad >= 0:
+            return None, bad, code
+        pb.flux(st, st.P, Dcur)
+        atol = pb.atol
+        err = math.sqrt(be.rkc_error_sq(st.V, Dprev, self.F0, Dcur, h, atol, pb.params.rtol)
+                        / st.V.shape[0])
+        self._Ds = Dprev
+        return err, -1, 0
+
+    def step(self, st, t_stop):
+        pb = self.pb
+        p = pb.params
+        pb.flux(st, st.P, self.F0)
+        rho = pb.spectral_bound(st)
+        h_prop = min(st.h if st.h > 0 else (1.0 / rho if rho > 0 else t_stop - st.t), p.h_max)
+        h = min(h_prop, t_stop - st.t)
+        by_stop = h < h_prop      # shortened only to land on t_stop
+        while True:
+            if not (h > 1e-14 * max(abs(st.t), 1e-300)) or not math.isfinite(h):
+                pb.restore_pressures(st)
+                raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}",
+                                       t=st.t, index=-1, reason="step size underflow")
+            s = max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
+            if s > p.s_max:
+                s = int(p.s_max)
+                beta_s = self._coefficients(s)[5]
+                h = 0.95 * beta_s / rho
+                by_stop = False
+            err, bad, code = self._attempt(st, h, s)
+            if err is None:
+                if code == FAIL_NONFINITE:
+                    pb.restore_pressures(st)
+                    pb.fail(st, bad, code)
+                st.n_rejected += 1
+                h *= 0.5
+                by_stop = False
+                continue
+            fac = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
+            fac = min(10.0, max(0.1, fac))
+            if err <= 1.0:
+                break
+            st.n_rejected += 1
+            h *= fac
+            by_stop = False
+        pb.commit(st, self._Ds, 1.0)
+        st.t = _advance_time(st, h, t_stop)
+        # A step shortened only to land on t_stop keeps the previous proposal.
+        st.h = h_prop if by_stop and fac >= 1.0 else h * fac
+        st.n_steps += 1
+        st.extra["stages"] = s
+        st.extra["rho"] = rho

@@ -1,0 +1,163 @@
+"""Backends: bead-sum fluxes against the explicit bond list; NumPy and numba agree kernel by kernel."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pendular.backends import get_backend
+from pendular.backends.numpy_backend import NumpyBackend
+from pendular.backends.testing import synthetic_P, synthetic_beta, synthetic_table
+from pendular.errors import ConfigError
+from pendular.network import cubic_lattice, from_packing
+
+TR, TA = math.radians(7.0), math.radians(32.0)
+
+
+@pytest.fixture(scope="module")
+def tab():
+    return synthetic_table()
+
+
+@pytest.fixture(scope="module")
+def packing():
+    rng = np.random.default_rng(11)
+    box = np.array([10.0, 10.0, 8.0])
+    X = rng.random((220, 3)) * box
+    R = rng.uniform(0.8, 1.0, 220)
+    C = rng.uniform(0.5, 2.0, 220)
+    return from_packing(X, R, box, periodic=(True, True, False), cutoff=0.3, conductance=C)
+
+
+NETS = ["lattice", "packing"]
+
+
+def _net(name, packing):
+    return cubic_lattice(4, conductance=1.0) if name == "lattice" else packing
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("which", NETS)
+def test_bead_sum_flux_equals_bond_list_flux(backend, which, packing):
+    net = _net(which, packing)
+    be = get_backend(backend)
+    P = -np.random.default_rng(1).uniform(5, 50, net.n_bridges)
+    Sig = np.zeros(net.n_beads)
+    F = np.zeros(net.n_bridges)
+    be.bead_sums(net, P, Sig)
+    bad, _ = be.rhs(0, net, P, Sig, 0.0, 0.0, F)
+    ref = NumpyBackend().rhs_bonds(net, P)
+    assert bad == -1
+    np.testing.assert_allclose(F, ref, rtol=1e-12, atol=1e-12 * np.abs(P).max())
+    assert abs(F.sum()) < 1e-12 * np.abs(F).sum()      # conservation of the flux
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_meanfield_flux(backend):
+    net = cubic_lattice(3)
+    be = get_backend(backend)
+    P = -np.linspace(1, 9, net.n_bridges)
+    F = np.zeros(net.n_bridges)
+    be.rhs(1, net, P, np.zeros(1), P.mean(), 10.0, F)
+    np.testing.assert_allclose(F, 10.0 * (P.mean() - P), rtol=1e-13, atol=1e-12)
+
+
+def _state(tab, net, seed=2):
+    rng = np.random.default_rng(seed)
+    V = rng.exponential(0.02, net.n_bridges) + 1e-6
+    theta = rng.uniform(TR, TA, net.n_bridges)
+    beta = synthetic_beta(V, theta)
+    return V, beta, theta
+
+
+def test_synthetic_table_through_real_kernels_matches_closed_form(tab):
+    net = cubic_lattice(3)
+    V, beta, theta = _state(tab, net)
+    P = np.zeros(net.n_bridges)
+    bad, _ = get_backend("numba").trial_pressures(tab, net, V, np.zeros_like(V), 0.0, beta, theta, TR, TA, P)
+    assert bad == -1
+    # committed pinned states at their own volume: P = sliding P at their theta
+    np.testing.assert_allclose(P, synthetic_P(V, theta), rtol=1e-6)  # cos(theta) interpolation
+
+
+@pytest.mark.parametrize("which", NETS)
+def test_numpy_and_numba_kernels_agree(tab, which, packing):
+    net = _net(which, packing)
+    if which == "packing":  # S > 0 would need a real table; use the same bridges touching
+        from pendular.network import make_network
+        net = make_network(net.bead_a, net.bead_b, net.n_beads, S=0.0, xi=net.xi,
+                           conductance=net.conductance)
+    npb, nbb = get_backend("numpy"), get_backend("numba")
+    V, beta, theta = _state(tab, net)
+    rng = np.random.default_rng(5)
+    D = V * rng.uniform(-0.5, 0.5, net.n_bridges)   # V + 0.5 D stays > 0
+    out = {}
+    for be in (npb, nbb):
+        P = np.zeros(net.n_bridges)
+        r1 = be.trial_pressures(tab, net, V, D, 0.5, beta, theta, TR, TA, P)
+        Sig = np.zeros(net.n_beads)
+        be.bead_sums(net, P, Sig)
+        F0 = rng.__class__(np.random.PCG64(9)).normal(0, 1, net.n_bridges)
+        Dp, Dc = D.copy(), 0.5 * D
+        r2 = be.stage(0, net, P, Sig, 0.0, 0.0, Dp, Dc, F0, 1.3, -0.4, 0.7, -0.2, 1e-4)
+        k = be.stiffness(0, tab, net, V, beta, theta, TR, TA, synthetic_P(V, theta), 1e-6)
+        e = be.rkc_error_sq(V, D, F0, Dc, 1e-3, 1e-9, 1e-4)
+        V2, b2, t2, m2, P2 = V.copy(), beta.copy(), theta.copy(), np.zeros(net.n_bridges, np.int8), P.copy()
+        nb = be.commit(tab, net, V2, D, 0.5, b2, t2, m2, TR, TA, P2)
+        out[be.name] = dict(r1=r1, P=P, Sig=Sig, r2=r2, Dc=Dc, k=k, e=e, V2=V2, b2=b2, t2=t2, m2=m2, P2=P2, nb=nb)
+    a, b = out["numpy"], out["numba"]
+    assert a["r1"] == b["r1"] == (-1, 0)
+    assert a["r2"] == b["r2"] == (-1, 0)
+    for key in ("P", "Sig", "Dc", "V2", "b2", "t2", "P2"):
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-14, err_msg=key)
+    assert np.array_equal(a["m2"], b["m2"])
+    assert a["k"][0] == pytest.approx(b["k"][0], rel=1e-12)
+    assert a["e"] == pytest.approx(b["e"], rel=1e-12)
+    assert a["nb"] == b["nb"] == 0
+    # the trial moved some bridges off the pinned branch: all three modes are exercised
+    assert set(np.unique(b["m2"]).tolist()) == {-1, 0, 1}
+    assert np.all((b["t2"] >= TR) & (b["t2"] <= TA))
+
+
+def test_stiffness_bound_is_the_analytic_slope(tab):
+    """Advancing bridges: the bound is 2 x degree x the (steeper) pinned slope below V."""
+    net = cubic_lattice(3)
+    V0 = 0.02
+    V = np.full(net.n_bridges, V0)
+    theta = np.full(net.n_bridges, TA)
+    beta = synthetic_beta(V, theta)
+    be = get_backend("numba")
+    P0 = np.zeros_like(V)
+    be.trial_pressures(tab, net, V, V, 0.0, beta, theta, TR, TA, P0)
+    k, bad, _ = be.stiffness(0, tab, net, V, beta, theta, TR, TA, P0, 1e-6)
+    # pinned branch of the synthetic table: theta(V) = (C0 - (k V^-1/4 - 1) V^-1/4)/C1,
+    # k = beta (pi/2)^1/4, and P = -cos(theta(V)) sqrt(2 pi/V)
+    from pendular.backends.testing import C0, C1
+    kk = beta[0] * (np.pi / 2) ** 0.25
+    dth = (0.5 * kk * V0 ** -1.5 - 0.25 * V0 ** -1.25) / C1
+    slope_pinned = np.sin(TA) * dth * np.sqrt(2 * np.pi / V0) + np.cos(TA) * np.sqrt(2 * np.pi) / 2 * V0 ** -1.5
+    slope_sliding = np.cos(TA) * np.sqrt(2 * np.pi) / 2 * V0 ** -1.5
+    assert bad == -1
+    assert slope_pinned > 1.5 * slope_sliding
+    assert k == pytest.approx(10 * slope_pinned, rel=1e-4)
+
+
+def test_failures_are_reported_with_the_bridge_index(tab):
+    net = cubic_lattice(3)
+    V, beta, theta = _state(tab, net)
+    D = np.zeros_like(V)
+    D[17] = -2 * V[17]
+    for be in (get_backend("numpy"), get_backend("numba")):
+        P = np.zeros_like(V)
+        assert be.trial_pressures(tab, net, V, D, 1.0, beta, theta, TR, TA, P) == (17, 1)
+        D2 = np.zeros_like(V)
+        D2[5] = np.nan
+        assert be.trial_pressures(tab, net, V, D2, 1.0, beta, theta, TR, TA, P) == (5, 3)
+        V3 = V.copy()
+        V3[9] = 10.0   # above the table's V_max
+        assert be.trial_pressures(tab, net, V3, D * 0, 1.0, beta, theta, TR, TA, P)[0] == 9
+
+
+def test_unknown_backend():
+    with pytest.raises(ConfigError, match="backend"):
+        get_backend("cuda-someday")
