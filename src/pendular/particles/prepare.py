@@ -297,7 +297,7 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
     try:
         if bar is not None:
             bar.set_postfix_str("pouring")
-        info, _ = settle(sys, p, cfg.settle_ke, t_pour, progress=tick)
+        info, poured_settled = settle(sys, p, cfg.settle_ke, t_pour, progress=tick)
         st0 = bed_statistics(sys, info)
         ti, tj = _touching(info)
         # W = liquid / sample volume, sample volume = bead volume / packing fraction of the poured bed
@@ -306,7 +306,7 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
         sys.t = 0.0
         sys.wall_on = cfg.cycles > 0
         if bar is not None:
-            bar.set_postfix_str(f"shaking {cfg.cycles} cycles, Gamma = {cfg.gamma:g}")
+            bar.set_postfix_str(f"shaking {cfg.cycles} cycles, Gamma = {cfg.wall.gamma:.3g}")
         for _ in range(int(cfg.cycles) * cfg.steps_per_cycle):
             info = step(sys, p)
             ti, tj = _touching(info)
@@ -335,6 +335,7 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
     stats = dict(st, liquid_total=liq.total, liquid_drift=liq.drift(), n_formed=liq.formed,
                  n_ruptured=liq.ruptured, sim_time_s=sys.t * t_g, settled=bool(settled),
                  max_overlap=max_overlap, poured_packing_fraction=st0["packing_fraction"],
+                 poured_settled=bool(poured_settled),
                  wall_s=time.perf_counter() - t0, dt_s=cfg.dt * t_g, period_s=period * t_g)
     return PreparedBed(xb.copy(), rb.copy(), np.array([box.lx, box.ly, lz]), bi, bj, np.maximum(S, 0.0), xi,
                        bV, np.full(bi.size, math.radians(cfg.theta_a_deg)), liq.film.copy(), ci.copy(),
