@@ -185,10 +185,13 @@ def test_willett_rupture_gap_derjaguin_form():
     V, th = 0.013, 0.4
     assert rupture_gap(V, th, 0.7) == pytest.approx((1 + th / 2) * V ** (1 / 3), rel=1e-14)
     try:
+        from pendular.bridge.scaling import derjaguin_xi, rupture_gap_willett_scaled
         from pendular.bridge.solver import rupture_gap_willett
     except ImportError:
-        pytest.skip("pendular.bridge.solver not available yet")
+        pytest.skip("pendular.bridge not available yet")
     assert rupture_gap(V, th) == pytest.approx(float(rupture_gap_willett(V, th)), rel=1e-12)
+    xi = derjaguin_xi(0.8, 1.0)
+    assert rupture_gap(V, th, xi) == pytest.approx(rupture_gap_willett_scaled(V, th, xi), rel=1e-12)
 
 
 def test_random_deposit_has_no_overlaps_and_radii_in_range():
