@@ -1,7 +1,232 @@
-"""CLI commands for network runs (run, sweep, plot, bench)."""
+"""CLI commands for network runs: ``run``, ``sweep``, ``plot``, ``bench``.
+
+Angles on the command line are in degrees; volumes in R0^3, time in T0.
+With ``--json`` a command prints exactly one JSON object on stdout and
+nothing else; progress and the D_e / tau_e line go to stderr.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+from typing import Any
 
 import click
+
+from pendular.errors import PendularError
+
+__all__ = ["register", "run", "sweep", "plot", "bench"]
+
+DEFAULT_DTHETA = "0,4,8,15,25"
+
+
+def _user_errors(fn):
+    """Bad input -> one ``Error: ...`` line on stderr, exit status 2, no traceback."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (PendularError, ValueError) as exc:
+            exc_cls = _input_error_class()
+            raise exc_cls(str(exc)) from None
+
+    return wrapper
+
+
+def _input_error_class() -> type[click.ClickException]:
+    # The lead's CLI defines the project-wide error type; imported late because
+    # cli.py imports this module while it registers the commands.
+    from pendular.cli import InputError
+
+    return InputError
+
+
+def _echo_json(obj: dict[str, Any]) -> None:
+    from pendular.cli import echo_json
+
+    echo_json(obj)
+
+
+def _info(msg: str) -> None:
+    click.echo(msg, err=True)
+
+
+def _physics_options(fn):
+    """Options shared by ``run`` and ``sweep`` (None = keep the config/default value)."""
+    opts = [
+        click.option("--L", "L", type=int, default=None, help="Beads per side of the cubic lattice [default 20]."),
+        click.option("--mean-volume", type=float, default=None, help="Mean initial bridge volume <V> [R0^3; default 0.02]."),
+        click.option("--theta-r", type=float, default=None, help="Receding contact angle [deg; default 7]."),
+        click.option("--t-end", type=float, default=None, help="End time [T0; default 1]."),
+        click.option("--integrator", type=str, default=None, help="Integrator name (engine registry)."),
+        click.option("--rtol", type=float, default=None, help="Integrator relative tolerance."),
+        click.option("--n-times", type=int, default=None, help="Points of the log-spaced output grid."),
+        click.option("--seed", type=int, default=None, help="Random seed of the initial volumes."),
+        click.option("--threads", type=int, default=None, help="Numba threads."),
+        click.option("--backend", type=click.Choice(["numba", "numpy"]), default=None, help="Kernel backend."),
+        click.option("--progress/--no-progress", default=None, help="Progress bar on stderr."),
+    ]
+    for o in reversed(opts):
+        fn = o(fn)
+    return fn
+
+
+def _base_config(target: str | None):
+    from pendular.config import RunConfig, load_config
+
+    if target is None or target == "setup-b":
+        return RunConfig()
+    return load_config(target)
+
+
+@click.command("run")
+@click.argument("target", required=False, metavar="CONFIG.toml|setup-b")
+@_physics_options
+@click.option("--theta-a", type=float, default=None, help="Advancing contact angle [deg; default 32].")
+@click.option("--model", type=click.Choice(["network", "meanfield"]), default=None, help="Transport model.")
+@click.option("--conductance", type=float, default=None, help="Bond conductance C [default 1].")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Results file (netCDF).")
+@click.option("--figures", type=click.Path(file_okay=False), default=None, help="Write the standard figures (PNG) to this directory.")
+@click.option("--checkpoint", type=click.Path(dir_okay=False), default=None, help="Checkpoint file written during the run.")
+@click.option("--checkpoint-every", type=float, default=None, help="Wall-clock seconds between checkpoints [default 300].")
+@click.option("--restart", type=click.Path(dir_okay=False), default=None, help="Continue the run saved in this checkpoint.")
+@click.option("--save-state/--no-save-state", default=None, help="Store the final per-bridge state in the results.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary + series) on stdout.")
+@_user_errors
+def run(target, figures, restart, as_json, **options) -> None:
+    """Run the network (or mean-field) model of set-up B.
+
+    TARGET is a TOML configuration file or ``setup-b`` (the built-in set-up B
+    defaults); options override it. Examples:
+
+      pendular run setup-b --L 40 --theta-r 7 --theta-a 32 --mean-volume 0.02 --t-end 1 --out run.nc
+
+      pendular run run.toml --json
+
+      pendular run --restart run.ckpt.npz
+    """
+    from pendular import setups
+    from pendular.config import check_output_writable, config_from_toml, replace_options
+
+    names = setups.integrator_names()
+    if restart is not None:
+        from pendular.io.checkpoint import load_checkpoint
+
+        ck = load_checkpoint(restart)
+        if target is not None:
+            raise click.BadParameter("give either a CONFIG/setup-b or --restart, not both", param_hint="TARGET")
+        base = config_from_toml(ck.meta["config_toml"], integrators=names, source=str(restart))
+    else:
+        ck = None
+        base = _base_config(target)
+    cfg = replace_options(base, integrators=names, **options)
+    check_output_writable(cfg.output.path)
+    if cfg.output.checkpoint:
+        check_output_writable(cfg.output.checkpoint, "output.checkpoint")
+    if figures is not None:
+        Path(figures).mkdir(parents=True, exist_ok=True)
+    ds = setups.run_config(cfg, restart=ck, log=_info)
+    if figures is not None:
+        from pendular.analysis.plots import plot_standard
+
+        for p in plot_standard([ds], figures):
+            _info(f"wrote {p}")
+    summary = setups.summary(ds)
+    if as_json:
+        _echo_json(summary)
+    else:
+        click.echo(_human(summary))
+
+
+def _human(s: dict[str, Any]) -> str:
+    keys = ("model", "integrator", "n_bridges", "t_end", "sigma_v2", "sigma_p2", "volume_drift",
+            "fraction_advancing", "fraction_pinned", "fraction_receding", "D_e", "tau_e",
+            "rhs_evaluations", "wall_s", "bridge_steps_per_s", "out")
+    return "\n".join(f"{k:20s} {s[k]:.6g}" if isinstance(s[k], float) else f"{k:20s} {s[k]}"
+                     for k in keys if k in s)
+
+
+def _parse_list(text: str, name: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise click.BadParameter(f"{text!r} is not a comma-separated list of numbers", param_hint=name) from None
+    if not vals or any(not math.isfinite(v) or v < 0 for v in vals):
+        raise click.BadParameter(f"{text!r}: need one or more finite values >= 0", param_hint=name)
+    return vals
+
+
+@click.command("sweep")
+@click.argument("config", required=False, type=click.Path(dir_okay=False), metavar="[CONFIG.toml]")
+@_physics_options
+@click.option("--dtheta", default=DEFAULT_DTHETA, show_default=True,
+              help="Comma-separated hysteresis widths theta_a - theta_r [deg].")
+@click.option("--models", type=click.Choice(["network", "meanfield", "both"]), default="network",
+              show_default=True, help="Which transport model(s) to run for each dtheta.")
+@click.option("--out-dir", type=click.Path(file_okay=False), required=True, help="Directory for runs and figures.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (late sigma_v2 per dtheta, fit).")
+@_user_errors
+def sweep(config, dtheta, models, out_dir, as_json, **options) -> None:
+    """Sweep the hysteresis width dtheta at fixed theta_r.
+
+    Writes one results file per run, the sigma_v^2(t) / sigma_p^2(t) figure of
+    all runs and the late-time sigma_v^2 against dtheta (log-log) with a fitted
+    power law sigma_v^2 ~ dtheta^a (over dtheta > 0).
+    """
+    from pendular import setups
+
+    dths = _parse_list(dtheta, "--dtheta")
+    model_list = ["network", "meanfield"] if models == "both" else [models]
+    base = _base_config(config)
+    result = setups.run_sweep(base, dths, model_list, out_dir, log=_info, **options)
+    if as_json:
+        _echo_json(result)
+    else:
+        click.echo(json.dumps(result, indent=1))
+
+
+@click.command("plot")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="figures", show_default=True,
+              help="Directory for the PNG figures.")
+@_user_errors
+def plot(files, out_dir) -> None:
+    """Draw the standard figures of one or more results files (PNG).
+
+    sigma_v^2(t), sigma_p^2(t) (all files overlaid: network vs mean field),
+    binned relaxation, fractions advancing/pinned/receding, volume PDFs and
+    <theta> vs V.
+    """
+    from pendular.analysis.plots import plot_standard
+    from pendular.io.results import open_results
+
+    datasets = [open_results(f) for f in files]
+    for p in plot_standard(datasets, out_dir):
+        click.echo(str(p))
+
+
+@click.command("bench")
+@click.option("--L", "L", type=int, default=100, show_default=True, help="Beads per side (3 L^3 bridges).")
+@click.option("--repeats", type=int, default=5, show_default=True, help="Timed repetitions of the step.")
+@click.option("--threads", type=int, default=None, help="Numba threads.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_user_errors
+def bench(L, repeats, threads, as_json) -> None:
+    """Throughput of the network right-hand side + hysteresis update (bridge-steps/s)."""
+    from pendular import setups
+
+    res = setups.bench(L=L, repeats=repeats, threads=threads)
+    if as_json:
+        _echo_json(res)
+    else:
+        for k, v in res.items():
+            click.echo(f"{k:22s} {v}")
 
 
 def register(group: click.Group) -> None:
     """Add this module's commands to the ``pendular`` group."""
+    for cmd in (run, sweep, plot, bench):
+        group.add_command(cmd)
