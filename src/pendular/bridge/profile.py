@@ -169,7 +169,8 @@ def _event_fn(event, z, r, a, P, S, target):
     """Event function along the meridian and its arc-length derivative.
 
     event 0: the sphere, g = r^2 + (zc - z)^2 - 1 (written without cancellation);
-    event 1: the tangent angle, psi = a + beta(z, r) - target, beta = atan2(r, zc - z).
+    event 1: the tangent angle, psi = a + beta(z, r) - target, beta = atan2(r, zc - z);
+    event 2: the polar angle seen from the sphere centre, chi = beta(z, r) - target.
     """
     w = 1.0 + 0.5 * S - z
     ca = math.cos(a)
@@ -178,6 +179,8 @@ def _event_fn(event, z, r, a, P, S, target):
         u = 0.5 * S - z
         return r * r + u * (2.0 + u), 2.0 * r * sa - 2.0 * w * ca
     rw2 = r * r + w * w
+    if event == 2:
+        return math.atan2(r, w) - target, (r * ca + w * sa) / rw2
     return a + math.atan2(r, w) - target, ca / r - P + (r * ca + w * sa) / rw2
 
 
@@ -190,7 +193,8 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     the error norm.  event 0 stops on the sphere (the contact line); event 1 stops
     where the tangent makes the angle ``target`` = pi/2 - theta with the sphere's
     meridian direction seen from its centre (a + beta = target), which stays
-    transversal when the solution touches the sphere tangentially (theta -> 0).
+    transversal when the solution touches the sphere tangentially (theta -> 0);
+    event 2 stops on the ray at polar angle beta = ``target`` from the sphere centre.
     res (float64, length _R_N) receives status (0 ok, 1 the profile reached the
     axis, 2 it turned back (|a| >= 0.95 pi), 3 too long, 4 step-size underflow,
     5 a non-finite result), beta, the tangent angle a, V = 2 (I - V_cap(beta)),
@@ -223,10 +227,10 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     smax = 2.5 + S  # a half meridian of any bridge in the domain is shorter than S/2 + pi/2
     s = 0.0
     g, _d = _event_fn(event, 0.0, r0, 0.0, P, S, target)
-    if event == 1 and g >= 0.0:
-        res[_R_STATUS] = 2  # the tangent condition already holds at the mid-plane: no such profile
+    if event != 0 and g >= 0.0:
+        res[_R_STATUS] = 2  # the angle condition already holds at the mid-plane: no such profile
         return
-    gsign = 1.0 if event == 0 else -1.0  # the event function starts positive (0) / negative (1)
+    gsign = 1.0 if event == 0 else -1.0  # the event function starts positive (0) / negative (1, 2)
     g *= gsign
     found = False
     nstep = 0
@@ -314,7 +318,7 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     else:
         ez = r / rw2
         er = w / rw2
-        ea = 1.0
+        ea = 1.0 if event == 1 else 0.0
         es = -0.5 * r / rw2
     edot = ez * fc[0] + er * fc[1] + ea * fc[2]
     if edot == 0.0:
@@ -384,6 +388,8 @@ def _event_of(mode, ang):
     """Event type and target of the shot used by a solver mode (see :func:`_residuals`)."""
     if mode == 2:
         return 1, _HALF_PI - ang
+    if mode == 1:
+        return 2, ang
     return 0, 0.0
 
 
@@ -392,14 +398,13 @@ def _residuals(mode, ang, V, Ls, res, F):
     """Residuals of the two conditions on a shot.
 
     mode 0, sliding on the sphere event: F[0] = a + beta + theta - pi/2;
-    mode 1, pinned: F[0] = beta - beta_t;
+    mode 1, pinned, stopping on the ray at polar angle beta_t from the sphere centre, and
     mode 2, sliding on the tangent-angle event: F[0] = G/Ls (the event point lies on the sphere).
+    Modes 1 and 2 stay well conditioned when the meridian touches the sphere tangentially.
     F[1] = V/V_t - 1 always.
     """
     if mode == 0:
         F[0] = res[_R_A] + res[_R_BETA] + ang - _HALF_PI
-    elif mode == 1:
-        F[0] = res[_R_BETA] - ang
     else:
         F[0] = res[_R_G] / Ls
     F[1] = res[_R_V] / V - 1.0
@@ -410,8 +415,6 @@ def _jac_col(mode, V, Ls, res, p, col):
     """Column p (0 = r0, 1 = P, 2 = S) of the Jacobian of :func:`_residuals`."""
     if mode == 0:
         col[0] = res[_R_DANG + p]
-    elif mode == 1:
-        col[0] = res[_R_DBETA + p]
     else:
         col[0] = res[_R_DG + p] / Ls
     col[1] = res[_R_DV + p] / V

@@ -21,6 +21,9 @@ from pendular.errors import DomainError, NoSolutionError, check_range
 THETA_MAX = math.radians(89.0)
 """Largest contact angle [rad] accepted by the sliding solver (the kernel works up to pi/2)."""
 
+THETA_ROUNDOFF = 1e-9
+"""Pinned contact angles down to -THETA_ROUNDOFF [rad] count as theta = 0 within solver accuracy."""
+
 BETA_MAX = math.radians(85.0)
 """Largest filling angle [rad] accepted (and returned) by the solvers."""
 
@@ -108,7 +111,8 @@ def solve_pinned(V: float, S: float, beta: float, *, tol: float = _pr.TOL) -> Br
             f"no pinned bridge found for V = {V!r} R^3, S = {S!r} R, beta = {beta!r} rad "
             f"(solver status {status}; the bridge may have ruptured)")
     sol = _solution(out, S, "pinned")
-    if not (0.0 <= sol.theta < math.pi):
+    # theta = 0 is a legitimate (tangential) contact; allow the solver's round-off below it
+    if not (-THETA_ROUNDOFF <= sol.theta < math.pi):
         raise NoSolutionError(
             f"a pinned bridge with V = {V!r} R^3, S = {S!r} R, beta = {beta!r} rad would need the "
             f"contact angle theta = {sol.theta:.6g} rad, outside the allowed range [0, pi)")
