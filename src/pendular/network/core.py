@@ -134,7 +134,10 @@ def _as_param(name: str, x, size: int, lo: float, hi: float) -> np.ndarray:
 
 def make_network(bead_a, bead_b, n_beads: int, *, S=0.0, xi=1.0, conductance=1.0,
                  box=(0.0, 0.0, 0.0), periodic=(False, False, False)) -> BridgeNetwork:
-    """Build a :class:`BridgeNetwork` from an incidence list (any order; it is sorted).
+    """Build a :class:`BridgeNetwork` from an incidence list.
+
+    Bridges are reordered by a stable sort on ``bead_a`` (an incidence already
+    sorted by first bead keeps its order, so per-bridge data stay aligned).
 
     bead_a, bead_b : int (n,) bead indices in [0, n_beads), a != b per bridge.
     S [R0], xi [-]: per bridge (n,) or scalar; conductance: per bead (n_beads,) or scalar.

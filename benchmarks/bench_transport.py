@@ -1,0 +1,45 @@
+"""Transport engine benchmarks (figures, not tests).
+
+    python benchmarks/bench_transport.py [--L 100] [--tts-L 50] [--tts-wall 300] [--threads N]
+
+Prints: bridge-steps per second of one full flux evaluation (hysteresis trial
+with table lookups + bead sums + fused RKC stage) on the L^3 lattice, bytes per
+bridge (state + network + integrator work arrays), kernel load/compile time,
+and time to solution of set-up B to t = 1 at --tts-L for each integrator (runs
+longer than --tts-wall seconds stop early and are extrapolated from their steps),
+and an estimate for L = 200. The same figures: ``pendular.transport.bench``.
+"""
+
+import argparse
+import json
+import math
+import time
+
+from pendular.bridge.tables import get_table
+from pendular.transport import bench, time_to_solution
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--L", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--tts-L", type=int, default=50)
+    ap.add_argument("--tts-wall", type=float, default=300.0)
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--skip-tts", action="store_true")
+    a = ap.parse_args()
+    tab = get_table(progress=False)
+    out = {"throughput": bench(a.L, repeats=a.repeats, table=tab, threads=a.threads)}
+    print(json.dumps(out["throughput"], indent=1), flush=True)
+    if not a.skip_tts:
+        for name in ("rkc", "euler"):
+            t0 = time.perf_counter()
+            r = time_to_solution(a.tts_L, integrator=name, table=tab, wall_limit=a.tts_wall)
+            r["measured_wall_s"] = time.perf_counter() - t0
+            out[f"tts_{name}"] = r
+            print(json.dumps(r, indent=1), flush=True)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

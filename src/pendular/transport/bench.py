@@ -1,0 +1,127 @@
+"""Throughput and memory of the transport engine on set-up B lattices (``pendular bench``)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from pendular.errors import check_range
+
+__all__ = ["bench", "time_to_solution"]
+
+
+def _work_bytes(net, integrator):
+    n = net.n_bridges
+    per = {"euler": 1, "rkc": 3}.get(integrator, 3)  # float64 work arrays per bridge
+    return per * 8 * n + 8 * net.n_beads
+
+
+def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, theta_a_deg=32.0,
+          mean_volume=0.02, seed=1, backend="numba", threads=None) -> dict:
+    """Bridge-steps per second of one full flux evaluation on the L^3 lattice, and bytes per bridge.
+
+    One flux evaluation = hysteresis trial of every bridge (table lookups and the
+    pinned Newton inversion) + bead sums + the fused RKC stage update, i.e. what
+    a stage of the integrator costs. The state is first relaxed by one RKC step
+    from the paper's initial condition so that the mix of modes is realistic.
+    Returned keys: L, n_bridges, bridge_steps_per_s, seconds_per_evaluation,
+    bytes_per_bridge (state + network + integrator work arrays), state_bytes_per_bridge,
+    compile_s (first call, from the numba cache if warm), setup_s, threads.
+    """
+    import numba
+
+    from pendular.network import cubic_lattice
+    from pendular.transport.integrators import TransportProblem, get_integrator
+    from pendular.transport.state import TransportParams, initial_state
+
+    check_range("L", L, 3, 2000)
+    check_range("repeats", repeats, 1, 1e6)
+    if table is None:
+        from pendular.bridge.tables import get_table
+        table = get_table(progress=False)
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(int(threads))
+    try:
+        t0 = time.perf_counter()
+        net = cubic_lattice(int(L))
+        params = TransportParams(theta_r=math.radians(theta_r_deg), theta_a=math.radians(theta_a_deg))
+        st = initial_state(net, table, params, mean_volume=mean_volume, seed=seed, backend=backend)
+        setup_s = time.perf_counter() - t0
+        pb = TransportProblem(net, table, params, backend=backend,
+                              atol=1e-3 * params.rtol * float(np.mean(st.V)))
+        scheme = get_integrator(integrator)(pb)
+        t0 = time.perf_counter()
+        scheme.step(st, 1e-6)   # compiles (or loads) every kernel
+        compile_s = time.perf_counter() - t0
+        be = pb.backend
+        D = np.zeros(net.n_bridges)
+        F0 = np.zeros(net.n_bridges)
+        D2 = np.zeros(net.n_bridges)
+        pb.flux(st, st.P, F0)
+        # a stage-sized increment: every volume changes by at most 10%
+        h = 0.1 * float(np.min(st.V / np.maximum(np.abs(F0), 1e-300)))
+        np.multiply(F0, h, out=D)
+        P = st.P.copy()
+        walls = []
+        for _ in range(int(repeats)):
+            t1 = time.perf_counter()
+            bad, _ = be.trial_pressures(table, net, st.V, D, 1.0, st.beta, st.theta,
+                                        params.theta_r, params.theta_a, P)
+            pb.flux_prepare(P)
+            be.stage(0, net, P, pb.Sigma, 0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h)
+            walls.append(time.perf_counter() - t1)
+            if bad >= 0:
+                raise RuntimeError(f"bench trial failed at bridge {bad}")
+        w = float(np.median(walls))
+        n = net.n_bridges
+        return {"L": int(L), "n_bridges": n, "integrator": integrator,
+                "bridge_steps_per_s": n / w, "seconds_per_evaluation": w,
+                "bytes_per_bridge": (st.nbytes() + net.nbytes() + _work_bytes(net, integrator)) / n,
+                "state_bytes_per_bridge": st.nbytes() / n,
+                "compile_s": compile_s, "setup_s": setup_s, "threads": int(numba.get_num_threads()),
+                "fractions": {"advancing": float(np.mean(st.mode == 1)),
+                              "pinned": float(np.mean(st.mode == 0)),
+                              "receding": float(np.mean(st.mode == -1))}}
+    finally:
+        numba.set_num_threads(old)
+
+
+def time_to_solution(L=50, *, integrator="rkc", t_end=1.0, table=None, theta_r_deg=7.0,
+                     theta_a_deg=32.0, mean_volume=0.02, seed=1, wall_limit=None, **params) -> dict:
+    """Wall time of set-up B from t = 0 to t_end; with ``wall_limit`` [s] the run stops early
+    and the total is extrapolated from the fraction of log-time covered (marked ``extrapolated``)."""
+    from pendular.network import cubic_lattice
+    from pendular.transport.simulate import simulate
+    from pendular.transport.state import TransportParams, initial_state
+
+    if table is None:
+        from pendular.bridge.tables import get_table
+        table = get_table(progress=False)
+    net = cubic_lattice(int(L))
+    p = TransportParams(theta_r=math.radians(theta_r_deg), theta_a=math.radians(theta_a_deg), **params)
+    st = initial_state(net, table, p, mean_volume=mean_volume, seed=seed)
+    grid = np.geomspace(1e-8, t_end, 41)
+    done = {"t": 0.0, "wall": 0.0}
+    t0 = time.perf_counter()
+
+    class _Stop(Exception):
+        pass
+
+    def obs(t, s):
+        done["t"], done["wall"] = t, time.perf_counter() - t0
+        if wall_limit is not None and done["wall"] > wall_limit:
+            raise _Stop
+
+    try:
+        r = simulate(net, st, p, table=table, integrator=integrator, t_end=t_end, output_times=grid,
+                     progress=False, observers=[obs])
+        return {"L": L, "integrator": integrator, "wall_s": r.stats["wall_s"], "extrapolated": False,
+                "rhs_evaluations": r.stats["rhs_evaluations"], "n_steps": r.stats["n_steps"],
+                "bridge_steps_per_s": r.stats["bridge_steps_per_s"]}
+    except _Stop:
+        return {"L": L, "integrator": integrator, "t_reached": done["t"], "wall_s_partial": done["wall"],
+                "rhs_evaluations_partial": st.n_rhs, "n_steps_partial": st.n_steps,
+                "extrapolated": True}
