@@ -212,13 +212,20 @@ def plot(files, out_dir) -> None:
 @click.option("--L", "L", type=int, default=100, show_default=True, help="Beads per side (3 L^3 bridges).")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed repetitions of the step.")
 @click.option("--threads", type=int, default=None, help="Numba threads.")
+@click.option("--integrator", default="rkc", show_default=True, help="Integrator whose stage is timed.")
+@click.option("--backend", type=click.Choice(["numba", "numpy"]), default="numba", show_default=True,
+              help="Kernel backend.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_user_errors
-def bench(L, repeats, threads, as_json) -> None:
-    """Throughput of the network right-hand side + hysteresis update (bridge-steps/s)."""
+def bench(L, repeats, threads, integrator, backend, as_json) -> None:
+    """Throughput of the network right-hand side + hysteresis update (bridge-steps/s).
+
+    One bridge-step = one bridge through a full flux evaluation (hysteresis
+    trial with table lookups, bead sums, stage update). Also bytes per bridge.
+    """
     from pendular import setups
 
-    res = setups.bench(L=L, repeats=repeats, threads=threads)
+    res = setups.bench(L=L, repeats=repeats, threads=threads, integrator=integrator, backend=backend)
     if as_json:
         _echo_json(res)
     else:

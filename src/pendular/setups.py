@@ -349,58 +349,16 @@ def run_sweep(base: RunConfig, dtheta_deg: Sequence[float], models: Sequence[str
 
 
 def bench(*, L: int = 100, repeats: int = 5, threads: int | None = None,
-          integrator: str = "euler", theta_r_deg: float = 7.0, theta_a_deg: float = 32.0,
-          mean_volume: float = 0.02) -> dict[str, Any]:
-    """Throughput of the full step (network rhs + hysteresis update) on an L^3 lattice.
+          integrator: str = "rkc", backend: str = "numba") -> dict[str, Any]:
+    """The engine's throughput benchmark on the L^3 lattice (``pendular.transport.bench``).
 
-    Uses the engine's own benchmark (``pendular.transport.bench``) where it has
-    one; otherwise times ``simulate`` through the public API: a warm-up run
-    (compilation) and then ``repeats`` forward-Euler steps' worth of simulated
-    time, reporting the engine's ``bridge_steps_per_s`` (n_bridges * rhs
-    evaluations / wall s) and the bytes per bridge of state + network.
+    Keys include bridge_steps_per_s (full flux evaluation: hysteresis trial with
+    table lookups + bead sums + stage update) and bytes_per_bridge.
     """
-    from pendular import transport
-    from pendular.errors import check_range as _cr
+    from pendular.transport import bench as engine_bench
 
-    _cr("L", L, 3, 2000)
-    _cr("repeats", repeats, 1, 1e6)
-    if threads is not None:
-        _set_threads(threads)
-    if hasattr(transport, "bench"):
-        return dict(transport.bench(L=L, repeats=repeats))
-    from pendular.bridge.tables import get_table
-    from pendular.transport import TransportParams, initial_state, simulate
+    if integrator not in integrator_names():
+        from pendular.config import check_integrator
 
-    table = get_table(progress=False)
-    net = cubic_lattice_for_bench(L)
-    params = TransportParams(theta_r=math.radians(theta_r_deg), theta_a=math.radians(theta_a_deg))
-    t0 = _time.perf_counter()
-    st = initial_state(net, table, params, mean_volume=mean_volume, seed=1)
-    setup_s = _time.perf_counter() - t0
-    # warm-up: compiles every kernel the timed run uses
-    simulate(net, st.copy(), params, table=table, integrator=integrator, t_end=1e-9,
-             output_times=[1e-9], pdf_times=[], progress=False)
-    warm = simulate(net, st.copy(), params, table=table, integrator=integrator, t_end=1e-9,
-                    output_times=[1e-9], pdf_times=[], progress=False)
-    steps = max(1, warm.stats["n_steps"])
-    t_end = 1e-9 * max(1, repeats) * 10 / steps
-    res = simulate(net, st, params, table=table, integrator=integrator, t_end=t_end,
-                   output_times=[t_end], pdf_times=[], progress=False)
-    nb = (res.state.nbytes() + net.nbytes()) / net.n_bridges
-    return {"L": L, "n_bridges": net.n_bridges, "integrator": integrator,
-            "rhs_evaluations": res.stats["rhs_evaluations"], "wall_s": res.stats["wall_s"],
-            "bridge_steps_per_s": res.stats["bridge_steps_per_s"], "bytes_per_bridge": nb,
-            "setup_s": setup_s, "threads": _threads()}
-
-
-def cubic_lattice_for_bench(L: int):
-    """The set-up B lattice used by :func:`bench` (uniform conductance 1)."""
-    from pendular.network import cubic_lattice
-
-    return cubic_lattice(L)
-
-
-def _threads() -> int:
-    import numba
-
-    return int(numba.get_num_threads())
+        check_integrator(integrator, integrator_names())
+    return dict(engine_bench(L, repeats=repeats, integrator=integrator, backend=backend, threads=threads))

@@ -181,3 +181,12 @@ def test_restart_continues_an_interrupted_run_bit_for_bit(tmp_path, monkeypatch)
     # physics may not change on restart
     bad = _runner().invoke(main, ["run", "--restart", str(ck), "--theta-a", "25", "--out", str(tmp_path / "x.nc")])
     assert bad.exit_code == 2 and "hysteresis.theta_a_deg" in bad.stderr
+
+
+def test_bench_json():
+    res = _run(["bench", "--L", "4", "--repeats", "1", "--json"])
+    assert res.exit_code == 0, res.stderr
+    obj = json.loads(res.stdout)
+    assert obj["n_bridges"] == 192 and obj["bridge_steps_per_s"] > 0
+    # V, beta, theta, P (float64) + mode (int8) at least; the target is <= 64
+    assert 33 <= obj["state_bytes_per_bridge"] <= obj["bytes_per_bridge"]
