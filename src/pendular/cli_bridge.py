@@ -89,8 +89,7 @@ def tables_build(preset, force):
     """Build the bridge table from the exact solver and cache it on disk."""
     from pendular.bridge import tables as t
 
-    spec = t.TableSpec.preset(preset)
-    tab = t.get_table(spec, rebuild=force, progress=True)
+    tab = t.get_table(preset, rebuild=force, progress=True)
     _print_info(t.table_info(tab))
 
 
@@ -102,7 +101,7 @@ def tables_info(preset, as_json):
     """Print grid, domain, cache file and the measured interpolation error of a table."""
     from pendular.bridge import tables as t
 
-    info = t.table_info(t.get_table(t.TableSpec.preset(preset), progress=True))
+    info = t.table_info(t.get_table(preset, progress=True))
     if as_json:
         echo_json(info)
     else:
