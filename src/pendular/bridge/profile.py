@@ -41,7 +41,7 @@ import numpy as np
 
 from pendular._jit import jit
 
-SOLVER_VERSION = "1"
+SOLVER_VERSION = "2"
 """Changes whenever a change in this module can change solver output (table cache key)."""
 
 TOL = 1e-11
@@ -69,6 +69,7 @@ _R_N = 23
 _NY = 12
 _HALF_PI = 0.5 * math.pi
 _A_MAX = 0.95 * math.pi
+_MAX_STEPS = 400  # a bridge profile takes 3-60 steps; more means a wandering trial profile
 
 # DOP853 tableau, 12 stages (values as in scipy.integrate._ivp.dop853_coefficients,
 # from Hairer's dop853.f).  Rows of _A above the diagonal are zero.
@@ -234,7 +235,7 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     g *= gsign
     found = False
     nstep = 0
-    for _ in range(2000):
+    for _ in range(_MAX_STEPS):
         nstep += 1
         _step(y, k0, h, P, K, ytmp, ynew)
         err = _err_norm(K, h, scale)
@@ -434,7 +435,7 @@ def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
     c1 = np.empty(2)
     xt = np.empty(3)
     shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
-    for _ in range(20):
+    for _ in range(8):
         if res[_R_STATUS] == 0:
             break
         # A starting guess whose meridian misses the event: relax the curvature towards 1/r0.
@@ -469,7 +470,7 @@ def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
             if abs(d1) * lam > sscale:
                 lam = sscale / abs(d1)
         accepted = False
-        for _ls in range(14):
+        for _ls in range(10):
             for i in range(3):
                 xt[i] = x[i]
             xt[free0] = x[free0] + lam * d0
@@ -971,6 +972,57 @@ def _sliding_on_family(V, S, theta, tol, out):
 
 
 @jit
+def _sliding_by_S_steps(V, S, theta, tol, out):
+    """Sliding solve by natural continuation in S from the S = 0 solution (tangent predictor).
+
+    Cheaper than the arclength path when the target is not close to the fold; gives up
+    (status NOT_CONVERGED) when the steps become tiny, i.e. near the fold.
+    """
+    mode = _sliding_mode(theta)
+    res = np.empty(_R_N)
+    x = np.empty(3)
+    out[:] = 0.0
+    out[0] = NOT_CONVERGED
+    if not _sliding_s0(V, theta, tol, x, res):
+        return
+    Ls = _length_scale(x[0], x[1])
+    c0 = np.empty(2)
+    c1 = np.empty(2)
+    c2 = np.empty(2)
+    xt = np.empty(3)
+    dS = S
+    for _ in range(60):
+        if x[2] >= S:
+            break
+        _jac_col(mode, V, Ls, res, 0, c0)
+        _jac_col(mode, V, Ls, res, 1, c1)
+        _jac_col(mode, V, Ls, res, 2, c2)
+        det = c0[0] * c1[1] - c1[0] * c0[1]
+        if not (det > 0.0):
+            return
+        dr = -(c2[0] * c1[1] - c1[0] * c2[1]) / det
+        dp = -(c0[0] * c2[1] - c2[0] * c0[1]) / det
+        ok = False
+        while not ok:
+            step = min(dS, S - x[2])
+            xt[0] = x[0] + dr * step
+            xt[1] = x[1] + dp * step
+            xt[2] = x[2] + step
+            if xt[2] >= S * (1.0 - 1e-15):
+                xt[2] = S
+            if xt[0] > 0.0 and _newton(mode, V, theta, xt, 0, 1, tol, Ls, res, 12) and \
+                    _det_rp(mode, V, Ls, res) > 0.0:
+                ok = True
+            else:
+                dS *= 0.25
+                if dS < 1e-3 * S:
+                    return
+        x[:] = xt
+    if x[2] == S:
+        _fill_out(res, x, mode, theta, OK, out)
+
+
+@jit
 def _check_inputs(V, S, ang):
     return V > 0.0 and V < 1e300 and S >= 0.0 and S < 1e300 and ang == ang
 
@@ -1000,10 +1052,14 @@ def sliding_nb(V, S, theta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
         x[0], x[1] = _sliding_guess(V, S, theta)
     x[2] = S
     Ls = _length_scale(x[0], x[1])
-    if _newton(mode, V, theta, x, 0, 1, tol, Ls, res, 40) and \
+    if _newton(mode, V, theta, x, 0, 1, tol, Ls, res, 15) and \
             _det_rp(mode, V, Ls, res) > 0.0:
         _fill_out(res, x, mode, theta, OK, out)
         return out
+    if S > 0.0:
+        _sliding_by_S_steps(V, S, theta, tol, out)
+        if out[0] == OK:
+            return out
     _sliding_on_family(V, S, theta, tol, out)
     return out
 
