@@ -1,7 +1,8 @@
 """NumPy reference backend: plain, obviously correct twins of the numba kernels.
 
 Slow (the per-bridge hysteresis trial is a Python loop over the scalar
-kernel) and meant for tests on small networks. Bead sums use ``np.bincount``
+reference kernel ``pendular.hysteresis.trial_state``, while the numba backend
+uses its bracketed equivalent) and meant for tests on small networks. Bead sums use ``np.bincount``
 (a different summation order from the numba gather, so results agree to
 round-off, not bitwise). :meth:`NumpyBackend.rhs_bonds` is the O(bonds)
 definition dV_i/dt = sum_j C_ij (P_j - P_i) on an explicit bond list.
@@ -12,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pendular.backends import numba_kernels as _k
+from pendular.hysteresis import trial_state as _reference_trial_state
 from pendular.backends.numba_kernels import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 
 
@@ -35,7 +37,7 @@ class NumpyBackend:
         xi = _per(net.xi, n)
         out = np.zeros((n, 5))
         for i in range(n):
-            out[i] = _k.trial_state(tab, float(V[i]), float(S[i]), float(xi[i]), float(beta[i]),
+            out[i] = _reference_trial_state(tab, float(V[i]), float(S[i]), float(xi[i]), float(beta[i]),
                                     float(theta[i]), float(theta_r), float(theta_a))
         return out
 

@@ -24,20 +24,28 @@ C1 = 0.8
 
 
 def synthetic_table(V_min=1e-10, V_max=1.0, nx=24, nq=6, ntheta=32, theta_max=math.radians(85.0)):
-    """BridgeTable with the closed-form content of the module docstring."""
-    from pendular.bridge.tables import BridgeTable
+    """BridgeTable with the closed-form content of the module docstring (valid at S = 0 only).
 
-    x0, x1 = math.log(V_min), math.log(V_max)
+    The node values are stored through the table module's own scalings
+    (``pscale``, ``beta_ref``), so the content follows the table format. All
+    q-planes carry the S = 0 values: use only with touching beads.
+    """
+    from pendular.bridge import tables as T
+
+    fields = {f: 0.0 for f in T.BridgeTable._fields}
+    x = np.linspace(math.log(V_min), math.log(V_max), nx)
     th = np.linspace(0.0, theta_max, ntheta)
-    p0 = np.tile(-np.cos(th) * math.sqrt(2.0 * math.pi), (nx, 1))
-    b0 = np.tile(C0 - C1 * th, (nx, 1))
-    p = np.ascontiguousarray(np.repeat(p0[:, None, :], nq, axis=1))
-    b = np.ascontiguousarray(np.repeat(b0[:, None, :], nq, axis=1))
-    s = np.tile(1.0 + 0.5 * th, (nx, 1))  # Willett's S*/V^(1/3)
-    z = 0.0
-    return BridgeTable(x0, (x1 - x0) / (nx - 1), 1.0 / (nq - 1), 0.0, theta_max / (ntheta - 1), x1,
-                       theta_max, p, b, np.ascontiguousarray(s), np.ascontiguousarray(p0),
-                       np.ascontiguousarray(b0), z, theta_max, z, z, z, z, z, z, z, z, z, z)
+    V = np.exp(x)[:, None]
+    p0 = synthetic_P(V, th[None, :]) * T.pscale(V, 0.0)
+    b0 = (synthetic_beta(V, th[None, :]) / T.beta_ref(V, 0.0) - 1.0) / V ** 0.25
+    fields.update(
+        x0=x[0], hx=(x[-1] - x[0]) / (nx - 1), hq=1.0 / (nq - 1), t0=0.0,
+        ht=theta_max / (ntheta - 1), x_max=x[-1], t_max=theta_max,
+        p=np.ascontiguousarray(np.repeat(p0[:, None, :], nq, axis=1)),
+        b=np.ascontiguousarray(np.repeat(b0[:, None, :], nq, axis=1)),
+        s=np.ascontiguousarray(np.tile(1.0 + 0.5 * th, (nx, 1))),  # Willett's S*/V^(1/3)
+        p0=np.ascontiguousarray(p0), b0=np.ascontiguousarray(b0), check_theta_max=theta_max)
+    return T.BridgeTable(**fields)
 
 
 def synthetic_P(V, theta):

@@ -122,6 +122,10 @@ def time_to_solution(L=50, *, integrator="rkc", t_end=1.0, table=None, theta_r_d
                 "rhs_evaluations": r.stats["rhs_evaluations"], "n_steps": r.stats["n_steps"],
                 "bridge_steps_per_s": r.stats["bridge_steps_per_s"]}
     except _Stop:
+        # late steps are limited by the (nearly constant) stiffness bound: extrapolate linearly in t
+        w_step = done["wall"] / max(st.n_steps, 1)
+        rest = (t_end - done["t"]) / st.h if st.h > 0 else math.inf
         return {"L": L, "integrator": integrator, "t_reached": done["t"], "wall_s_partial": done["wall"],
-                "rhs_evaluations_partial": st.n_rhs, "n_steps_partial": st.n_steps,
-                "extrapolated": True}
+                "rhs_evaluations_partial": st.n_rhs, "n_steps_partial": st.n_steps, "h_last": st.h,
+                "extrapolated": True, "wall_s": done["wall"] + rest * w_step,
+                "n_steps": st.n_steps + rest}

@@ -161,3 +161,40 @@ def test_failures_are_reported_with_the_bridge_index(tab):
 def test_unknown_backend():
     with pytest.raises(ConfigError, match="backend"):
         get_backend("cuda-someday")
+
+
+def test_bracketed_trial_equals_the_reference_return_mapping():
+    """The numba backend's bracketed trial gives the state of pendular.hysteresis.trial_state
+    (real table; touching and separated beads, unequal radii, all three outcomes)."""
+    import numba
+
+    from pendular.backends.numba_kernels import trial_state as fast
+    from pendular.bridge.tables import get_table, sliding_lookup
+    from pendular.hysteresis import trial_state as ref
+
+    tab = get_table(progress=False)
+
+    @numba.njit
+    def both(tab, V, S, xi, beta, theta, f, out):
+        for i in range(V.size):
+            a = fast(tab, V[i] * f[i], S[i], xi[i], beta[i], theta[i], TR, TA)
+            b = ref(tab, V[i] * f[i], S[i], xi[i], beta[i], theta[i], TR, TA)
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = a
+            out[i, 5], out[i, 6], out[i, 7], out[i, 8], out[i, 9] = b
+
+    rng = np.random.default_rng(12)
+    n = 3000
+    V = np.exp(rng.uniform(np.log(1e-8), np.log(0.2), n))
+    S = np.where(rng.random(n) < 0.5, 0.0, 0.05 * V ** (1 / 3))
+    xi = rng.uniform(0.8, 1.0, n)
+    theta = rng.uniform(TR, TA, n)
+    beta = np.array([sliding_lookup(tab, v / x ** 3, s / x, t)[1] for v, s, x, t in zip(V, S, xi, theta)])
+    f = np.exp(rng.normal(0.0, 0.1, n))
+    out = np.zeros((n, 10))
+    both(tab, V, S, xi, beta, theta, f, out)
+    ok = (out[:, 4] == 0) & (out[:, 9] == 0)
+    assert ok.mean() > 0.99
+    o = out[ok]
+    assert set(np.unique(o[:, 0]).tolist()) == {-1.0, 0.0, 1.0}
+    np.testing.assert_array_equal(o[:, 0], o[:, 5])
+    np.testing.assert_allclose(o[:, 1:4], o[:, 6:9], rtol=1e-11, atol=1e-12)
