@@ -1,6 +1,7 @@
 """Benchmark of the bridge tables: compile, build/load, and lookups for 1e7 bridges.
 
     python benchmarks/bench_tables.py [--preset default] [--n 10000000] [--fake]
+    python benchmarks/bench_tables.py --convergence 32x12x12,64x24x24 [--n-check 1000]
 
 Prints the first-call (compile or cache-load) time of the kernels, the table
 build time (when not cached) and load time, and evaluations per second for
@@ -29,12 +30,41 @@ def _fake_table():
     return T._assemble(spec, p, c, s, build_time_s=0.0)
 
 
+def convergence(grids, n_check, theta_split):
+    """Build tables on the grids "NXxNQxNT,..." and print their measured errors by region."""
+    from pendular.bridge import tables as T
+
+    solver = T._default_solver()
+    for g in grids.split(","):
+        nx, nq, nt = (int(v) for v in g.split("x"))
+        spec = T.TableSpec(nx=nx, nq=nq, ntheta=nt, n_check=n_check)
+        t0 = time.perf_counter()
+        tab = T.build_table(spec, progress=False, solver=solver)
+        dt = time.perf_counter() - t0
+        pts = T.sample_points(tab, n_check, spec.seed + 1, spec.check_theta_max, solver)
+        V, S, th = pts["V"], pts["S"], pts["theta"]
+        P, beta, _ = T.sliding_lookup_many(tab, V, S, th)
+        eP = np.abs(P - pts["P"]) / np.maximum(np.abs(pts["P"]), 1 / T.pscale(V, S))
+        eb = np.abs(beta / pts["beta"] - 1)
+        lo = th <= math.radians(theta_split)
+        print(f"{g:>12s} build {dt:6.1f} s | stored: P {tab.err_P_max:.2e} (S=0 {tab.err_P0_max:.2e}) "
+              f"beta {tab.err_beta_max:.2e} theta {tab.err_theta_max:.2e} rad S* {tab.err_Sstar_max:.2e} | "
+              f"fresh theta<={theta_split:g}deg: P {eP[lo].max():.2e} beta {eb[lo].max():.2e}; "
+              f"above: P {eP[~lo].max():.2e} beta {eb[~lo].max():.2e}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="default")
     ap.add_argument("--n", type=int, default=10_000_000)
     ap.add_argument("--fake", action="store_true", help="analytic stand-in table (no solver)")
+    ap.add_argument("--convergence", metavar="GRIDS", help='build grids "64x24x24,96x36x36" and print errors')
+    ap.add_argument("--n-check", type=int, default=1000)
+    ap.add_argument("--theta-split", type=float, default=70.0, help="deg; errors reported below/above")
     args = ap.parse_args()
+    if args.convergence:
+        convergence(args.convergence, args.n_check, args.theta_split)
+        return
 
     t0 = time.perf_counter()
     from pendular.bridge import tables as T

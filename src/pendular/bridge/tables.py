@@ -138,8 +138,8 @@ class TableSpec:
     V_min: float = 1e-10
     V_max: float = 1.0
     nx: int = 64
-    nq: int = 24
-    ntheta: int = 24
+    nq: int = 32
+    ntheta: int = 48
     theta_min: float = 0.0
     theta_max: float = math.radians(85.0)
     check_theta_max: float = math.radians(80.0)
@@ -158,7 +158,7 @@ class TableSpec:
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=160, nq=56, ntheta=56, n_check=3000),
+    "fine": TableSpec(nx=128, nq=64, ntheta=96, n_check=3000),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
