@@ -1084,7 +1084,68 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
     else:
         x[0], x[1] = _pinned_guess(V, S, beta)
     x[2] = S
-    if _newton(1, V, beta, x, 0, 1, tol, _length_scale(x[0], x[1]), res, 60):
+    if _newton(1, V, beta, x, 0, 1, tol, _length_scale(x[0], x[1]), res, 20):
+        _fill_out(res, x, 1, beta, OK, out)
+        return out
+    # Fallback: the pinned bridge is the sliding bridge whose filling angle is beta; find
+    # its contact angle on the stable sliding family (beta decreases with theta at fixed V, S).
+    th_lo = -1.0
+    th_hi = -1.0
+    f_lo = 0.0
+    f_hi = 0.0
+    prev_ok = False
+    th_prev = 0.0
+    f_prev = 0.0
+    # scan from large to small theta: the sliding rupture gap grows with theta, so once a
+    # sliding bridge stops existing at this S it does not come back at smaller theta
+    for k in range(19):
+        th = max(89.0 - k * 5.0, 0.0) * math.pi / 180.0
+        o = sliding_nb(V, S, th, -1.0, 0.0, tol)
+        if o[0] != OK:
+            if prev_ok:
+                break
+            continue
+        f = o[2] - beta
+        if prev_ok and (f > 0.0) != (f_prev > 0.0):
+            th_lo, f_lo, th_hi, f_hi = th_prev, f_prev, th, f
+            break
+        prev_ok = True
+        th_prev = th
+        f_prev = f
+    if th_lo < 0.0:
+        out[0] = NOT_CONVERGED
+        return out
+    side = 0
+    r0g = -1.0
+    pg = 0.0
+    o = np.zeros(7)
+    for _ in range(60):
+        th = (th_lo * f_hi - th_hi * f_lo) / (f_hi - f_lo)
+        o = sliding_nb(V, S, th, r0g, pg, tol)
+        if o[0] != OK:
+            out[0] = NOT_CONVERGED
+            return out
+        r0g = o[4]
+        pg = o[1]
+        f = o[2] - beta
+        if (f > 0.0) == (f_lo > 0.0):
+            th_lo = th
+            f_lo = f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            th_hi = th
+            f_hi = f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        if abs(f) < 1e-13 or abs(th_hi - th_lo) < 1e-14:
+            break
+    x[0] = o[4]
+    x[1] = o[1]
+    x[2] = S
+    if _newton(1, V, beta, x, 0, 1, tol, _length_scale(x[0], x[1]), res, 20):
         _fill_out(res, x, 1, beta, OK, out)
         return out
     out[0] = NOT_CONVERGED
