@@ -10,6 +10,7 @@ from pendular.bridge import profile as pr
 from pendular.bridge import quadrature
 
 
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 def test_random_sweep_of_the_domain():
     rng = np.random.default_rng(20261214)
     n_checked = 0
