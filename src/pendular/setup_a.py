@@ -41,7 +41,8 @@ from pendular import __version__
 from pendular.errors import ConfigError, DomainError, check_range
 from pendular.units import PAPER_T0
 
-__all__ = ["BedCheck", "check_bed", "rupture_beyond", "bed_liquid", "run_bed", "run_bed_file",
+__all__ = ["BedCheck", "check_bed", "rupture_beyond", "bed_liquid", "run_bed", "run_bed_file", "load_experiment",
+           "prepared_bed", "RUN_DEFAULTS",
            "EXTRA_VARIABLES"]
 
 #: Variables of set-up A results beyond :data:`pendular.io.results.VARIABLES` (dims, units, long name).
@@ -393,7 +394,7 @@ def _run_with_ruptures(bed, table, params, *, model, integrator, t_end, grid, pt
             continue
         wall += _time.perf_counter() - w0
         break
-    stats.update({k: v for k, v in res.stats.items() if isinstance(v, (int, float, str))})
+    stats.update({k: v for k, v in res.stats.items() if isinstance(v, (int, float, str)) and k != "n_bridges"})
     stats["rhs_evaluations"] = int(stats.get("rhs_evaluations", 0)) + n_rhs
     stats["n_steps"] = int(stats.get("n_steps", 0)) + n_steps
     stats["n_rejected"] = int(stats.get("n_rejected", 0)) + n_rej
@@ -432,3 +433,66 @@ def run_bed_file(bed_path, out_path=None, *, theta_r_deg: float, theta_a_deg: fl
     if out_path is not None:
         write_results(ds, out_path)
     return ds
+
+
+#: Keys of the ``[run]`` section of a set-up A experiment config (defaults: the paper's values).
+RUN_DEFAULTS: dict[str, Any] = {"theta_r_deg": 7.0, "dtheta_deg": [25.0, 0.0], "t_end": 100.0, "T0_s": PAPER_T0,
+                                "n_times": 40, "models": ["network", "meanfield"], "r_pol": [0.5, 0.6, 0.8, 1.0],
+                                "rtol": 1e-4}
+
+
+def load_experiment(path, *, prepare: dict[str, Any] | None = None, run: dict[str, Any] | None = None):
+    """Read a set-up A experiment config: ``[prepare]`` (PrepareConfig keys) and ``[run]`` (RUN_DEFAULTS keys).
+
+    ``prepare`` / ``run``: overrides (None values ignored). Unknown sections or
+    keys are ConfigErrors naming them. Returns (PrepareConfig, run dict).
+    """
+    import tomllib
+    from pathlib import Path
+
+    from pendular.particles.prepare import PrepareConfig
+
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read config {str(path)!r}: {exc}") from exc
+    extra = set(data) - {"prepare", "run"}
+    if extra:
+        raise ConfigError(f"unknown section(s) {sorted(extra)} in {str(path)!r}; allowed: prepare, run")
+    p = dict(data.get("prepare", {}))
+    p.update({k: v for k, v in (prepare or {}).items() if v is not None})
+    r = dict(RUN_DEFAULTS)
+    given = dict(data.get("run", {}))
+    given.update({k: v for k, v in (run or {}).items() if v is not None})
+    bad = set(given) - set(RUN_DEFAULTS)
+    if bad:
+        raise ConfigError(f"unknown key(s) {sorted(bad)} in [run]; allowed: {sorted(RUN_DEFAULTS)}")
+    r.update(given)
+    check_range("run.theta_r_deg", r["theta_r_deg"], 0.0, 85.0, unit="deg")
+    check_range("run.t_end", r["t_end"], 0.0, math.inf, lo_open=True, hi_open=True, unit="T0")
+    check_range("run.T0_s", r["T0_s"], 0.0, math.inf, lo_open=True, hi_open=True, unit="s")
+    for d in r["dtheta_deg"]:
+        check_range("run.dtheta_deg", d, 0.0, 85.0 - r["theta_r_deg"], unit="deg")
+    for m in r["models"]:
+        if m not in ("network", "meanfield"):
+            raise ConfigError(f"run.models contains {m!r}; allowed: network, meanfield")
+    return PrepareConfig.from_dict(p), r
+
+
+def prepared_bed(cfg, path=None, *, progress: bool = False):
+    """The bed of ``cfg``: read from ``path`` if it exists and was made with the same config, else prepare
+    it (and write it to ``path`` if given)."""
+    from dataclasses import asdict
+    from pathlib import Path
+
+    from pendular.io.packings import read_prepared
+    from pendular.particles.prepare import prepare
+
+    if path is not None and Path(path).is_file():
+        bed = read_prepared(path)
+        if bed.config == asdict(cfg):
+            return bed
+    bed = prepare(cfg, progress=progress)
+    if path is not None:
+        bed.save(path)
+    return bed
