@@ -315,3 +315,17 @@ def test_table_info(tab):
         assert np.isfinite(err[k]) and err[k] > 0 and err[k] == getattr(tab, f), (k, err[k])
     assert err["P_rel_rms"] <= err["P_rel_max"]
     assert info["build_time_s"] > 0
+
+
+def test_s0_fast_path_matches_general_path(tab):
+    V, _, th = random_points(tab, 2000, 10)
+    V[:5] = [1e-14, 1e-11, 0.5, -1.0, np.nan]  # below V_min (continued), above V_max, invalid
+    P = np.empty(V.size)
+    nbad = T.sliding_P_s0_many(tab, V, th, P)
+    P2, _, st = T.sliding_lookup_many(tab, V, np.zeros(V.size), th)
+    assert nbad == np.count_nonzero(st) == 3
+    np.testing.assert_array_equal(P, P2)
+    # the derivative kernel evaluates the same interpolant through its general path
+    P3, _, st3 = T.sliding_dPdV_many(tab, V, np.zeros(V.size), th)
+    np.testing.assert_array_equal(st3, st)
+    np.testing.assert_allclose(P3, P2, rtol=1e-14)
