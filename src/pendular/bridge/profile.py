@@ -159,13 +159,6 @@ def _err_norm(K, h, scale):
 
 
 @jit
-def _gap_fn(z, r, S):
-    """Signed distance-like function r^2 + (zc - z)^2 - 1 to the upper sphere, free of cancellation."""
-    u = 0.5 * S - z
-    return r * r + u * (2.0 + u)
-
-
-@jit
 def _event_fn(event, z, r, a, P, S, target):
     """Event function along the meridian and its arc-length derivative.
 
@@ -1192,27 +1185,6 @@ def rupture_gap_nb(V, theta, tol=TOL):
     """
     o = rupture_nb(V, theta, tol)
     return int(o[0]), o[7]
-
-
-@jit
-def shot_nb(r0, P, S, tol=TOL):
-    """Shoot one half profile from neck radius r0 [R] with pressure P [gamma/R] at gap S [R].
-
-    Returns float64[7] ``[status, P, beta, theta, r_neck, force, V]`` of the
-    profile as it meets the sphere (no condition imposed); status > 0 if it never does.
-    """
-    out = np.zeros(7)
-    res = np.empty(_R_N)
-    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res)
-    if res[_R_STATUS] != 0:
-        out[0] = NOT_CONVERGED
-        return out
-    x = np.empty(3)
-    x[0] = r0
-    x[1] = P
-    x[2] = S
-    _fill_out(res, x, 1, res[_R_BETA], OK, out)
-    return out
 
 
 @jit

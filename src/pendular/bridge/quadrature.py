@@ -97,7 +97,6 @@ def quadrature_bridge(r0: float, P: float, S: float, *, epsrel: float = 1e-13) -
     # bracket the first crossing of the sphere on a coarse scan in t
     n_scan = 64
     t_lo = 0.0
-    g_lo = gap(0.0)
     t_hi = None
     for k in range(1, n_scan + 1):
         t = t_end * k / n_scan * (1.0 - 1e-12)
@@ -105,7 +104,7 @@ def quadrature_bridge(r0: float, P: float, S: float, *, epsrel: float = 1e-13) -
         if g <= 0.0:
             t_hi = t
             break
-        t_lo, g_lo = t, g
+        t_lo = t
     if t_hi is not None:
         t_c = brentq(gap, t_lo, t_hi, xtol=1e-17, rtol=1e-15, maxiter=200)
     else:
@@ -131,8 +130,7 @@ def quadrature_bridge(r0: float, P: float, S: float, *, epsrel: float = 1e-13) -
     r_c = r_of(t_c)
     z_c = z_of(t_c)
     beta = math.atan2(r_c, zc - z_c)
-    a_c = sigma * math.acos(max(-1.0, min(1.0, cos_a(t_c))))
-    # a_c from the sine is better conditioned near a = 0: sin a = sigma sqrt((1 - cos)(1 + cos))
+    # a_c from the sine, well conditioned near a = 0: sin a = sigma sqrt((1 - cos a)(1 + cos a))
     omc = _one_minus_cos(r_c, r0, P)
     a_c = math.atan2(sigma * math.sqrt(max(0.0, omc * (2.0 - omc))), 1.0 - omc)
     theta = 0.5 * math.pi - beta - a_c
