@@ -10,7 +10,7 @@ from pendular.bridge import scaling, solver, unequal
 DEG = math.pi / 180.0
 
 
-@pytest.mark.parametrize("V,S,theta_deg", [(1e-3, 0.0, 20), (0.02, 0.1, 45), (1e-6, 0.0, 30)])
+@pytest.mark.parametrize("V,S,theta_deg", [(1e-3, 0.0, 20), (0.02, 0.1, 45), (1e-6, 0.0, 30), (1e-3, 0.0, 0), (1e-6, 0.005, 7)])
 def test_reduces_to_equal_sphere_solver(V, S, theta_deg):
     theta = theta_deg * DEG
     ex = unequal.solve_sliding_unequal(V, S, theta, 1.0, 1.0)
@@ -41,7 +41,7 @@ def test_derjaguin_error_vanishes_for_small_bridges(capsys):
     as V -> 0; the measured error must shrink monotonically with V.  The table is printed."""
     R1, R2 = 1.0, 0.5
     Vs = [1e-6, 1e-4, 1e-3, 1e-2]
-    thetas = [20 * DEG, 45 * DEG, 70 * DEG]
+    thetas = [0.0, 7 * DEG, 20 * DEG, 45 * DEG, 70 * DEG]
     err = unequal.derjaguin_error_table(Vs, thetas, R1, R2)
     # (up to V = 1e-3: at larger V and theta the pressure itself passes through zero, where a
     # relative error means little)
