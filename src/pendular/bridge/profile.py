@@ -1079,7 +1079,30 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
     x[2] = S
     if _newton(1, V, beta, x, 0, 1, tol, _length_scale(x[0], x[1]), res, 20):
         _fill_out(res, x, 1, beta, OK, out)
+        # Where two pinned bridges exist, return the one on the stable sliding family (a
+        # sliding-stable bridge is also stable when pinned, and it is the one reached from a
+        # sliding state at fixed beta): check it against the sliding solver at its theta.
+        th = out[3]
+        if not (0.0 <= th < _HALF_PI) or r0_guess > 0.0:
+            return out
+        o = sliding_nb(V, S, th, x[0], x[1], tol)
+        if o[0] == OK and abs(o[2] - beta) < 1e-9 * (1.0 + beta):
+            return out
+        keep = out.copy()
+        _pinned_from_sliding(V, S, beta, tol, out)
+        if out[0] != OK:
+            out[:] = keep
         return out
+    _pinned_from_sliding(V, S, beta, tol, out)
+    return out
+
+
+@jit
+def _pinned_from_sliding(V, S, beta, tol, out):
+    """Pinned bridge as the stable sliding bridge whose filling angle is beta (fills out)."""
+    res = np.empty(_R_N)
+    x = np.empty(3)
+    out[:] = 0.0
     # Fallback: the pinned bridge is the sliding bridge whose filling angle is beta; find
     # its contact angle on the stable sliding family (beta decreases with theta at fixed V, S).
     th_lo = -1.0
@@ -1096,6 +1119,23 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
         o = sliding_nb(V, S, th, -1.0, 0.0, tol)
         if o[0] != OK:
             if prev_ok:
+                # beyond rupture below th_prev: bisect the existence edge for the sign change
+                t_fail = th
+                t_ok = th_prev
+                for _ in range(40):
+                    tm = 0.5 * (t_fail + t_ok)
+                    om = sliding_nb(V, S, tm, -1.0, 0.0, tol)
+                    if om[0] != OK:
+                        t_fail = tm
+                        continue
+                    fm = om[2] - beta
+                    if (fm > 0.0) != (f_prev > 0.0):
+                        th_lo, f_lo, th_hi, f_hi = tm, fm, t_ok, f_prev
+                        break
+                    t_ok = tm
+                    f_prev = fm
+                    if t_ok - t_fail < 1e-12:
+                        break
                 break
             continue
         f = o[2] - beta
@@ -1107,7 +1147,7 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
         f_prev = f
     if th_lo < 0.0:
         out[0] = NOT_CONVERGED
-        return out
+        return
     side = 0
     r0g = -1.0
     pg = 0.0
@@ -1117,7 +1157,7 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
         o = sliding_nb(V, S, th, r0g, pg, tol)
         if o[0] != OK:
             out[0] = NOT_CONVERGED
-            return out
+            return
         r0g = o[4]
         pg = o[1]
         f = o[2] - beta
@@ -1140,9 +1180,8 @@ def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
     x[2] = S
     if _newton(1, V, beta, x, 0, 1, tol, _length_scale(x[0], x[1]), res, 20):
         _fill_out(res, x, 1, beta, OK, out)
-        return out
+        return
     out[0] = NOT_CONVERGED
-    return out
 
 
 @jit
