@@ -30,6 +30,23 @@ def _fake_table():
     return T._assemble(spec, p, c, s, build_time_s=0.0)
 
 
+def _baseline(n):
+    """Time a trivial prange loop (one log, one sqrt per element): a yardstick for machine load."""
+    import numba
+
+    @numba.njit(parallel=True)
+    def trivial(v, out):
+        for i in numba.prange(v.shape[0]):
+            out[i] = math.log(v[i]) + math.sqrt(v[i])
+
+    v = np.random.default_rng(1).uniform(0.1, 1.0, n)
+    out = np.empty(n)
+    trivial(v[:10], out[:10])
+    t0 = time.perf_counter()
+    trivial(v, out)
+    print(f"{'baseline (log+sqrt prange loop)':37s} {time.perf_counter() - t0:8.3f} s for {n:.0e}")
+
+
 def convergence(grids, n_check, theta_split):
     """Build tables on the grids "NXxNQxNT,..." and print their measured errors by region."""
     from pendular.bridge import tables as T
@@ -87,6 +104,7 @@ def main():
         print("  errors:", {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in info["errors"].items()})
 
     n = args.n
+    _baseline(n)
     rng = np.random.default_rng(0)
     V = np.exp(rng.uniform(tab.x0, tab.x_max, n))
     th = rng.uniform(tab.t0, min(tab.t_max, math.radians(80)), n)

@@ -233,6 +233,19 @@ def _plane(a, i, iq, wq, dwq, it, wt, dwt):
 
 
 @jit
+def _plane_v(a, i, iq, wq, it, wt):
+    return _d4(wq, _r3(a, i, iq, it, wt), _r3(a, i, iq + 1, it, wt), _r3(a, i, iq + 2, it, wt),
+               _r3(a, i, iq + 3, it, wt))
+
+
+@jit
+def _sum3v(a, ix, wx, iq, wq, it, wt):
+    """Value of the 3-D stencil sum (no derivatives)."""
+    return _d4(wx, _plane_v(a, ix, iq, wq, it, wt), _plane_v(a, ix + 1, iq, wq, it, wt),
+               _plane_v(a, ix + 2, iq, wq, it, wt), _plane_v(a, ix + 3, iq, wq, it, wt))
+
+
+@jit
 def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
     """Value and the three partial derivatives (in local units) of the 3-D stencil sum."""
     v0, q0, t0 = _plane(a, ix, iq, wq, dwq, it, wt, dwt)
@@ -374,8 +387,28 @@ def _eval_values(tab, x, S, theta):
         wx = weights(ux)
         wt = weights(ut)
         return STATUS_OK, _sum2v(tab.p0, ix, wx, it, wt), _sum2v(tab.b0, ix, wx, it, wt)
-    st, pv, bv, _, _, _, _ = _eval(tab, x, S, theta)
-    return st, pv, bv
+    if S == 0.0:
+        st, pv, bv, _, _, _, _ = _eval(tab, x, S, theta)  # small-volume continuation
+        return st, pv, bv
+    # general S without derivatives (the same interpolant as _eval, a third of the work)
+    nx = tab.p.shape[0]
+    nq = tab.p.shape[1]
+    nt = tab.p.shape[2]
+    ix, ux = stencil(x, tab.x0, tab.hx, nx)
+    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    wx = weights(ux)
+    wt = weights(ut)
+    sh = _sum2v(tab.s, ix, wx, it, wt)
+    ex = math.exp(-0.5 * x)
+    r = math.log1p(S * ex) / math.log1p(sh * math.exp(x / 3.0) * ex)
+    if r > 1.0:
+        if r > 1.0 + _R_TOL:
+            return STATUS_RUPTURED, 0.0, 0.0
+        r = 1.0
+    q = 1.0 - math.sqrt(1.0 - r)
+    iq, uq = stencil(q, 0.0, tab.hq, nq)
+    wq = weights(uq)
+    return STATUS_OK, _sum3v(tab.p, ix, wx, iq, wq, it, wt), _sum3v(tab.b, ix, wx, iq, wq, it, wt)
 
 
 @jit
