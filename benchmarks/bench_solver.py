@@ -63,11 +63,15 @@ def main(n: int = 2000, seed: int = 0) -> None:
             r0, Pg = o[4], o[1]
     dt = time.perf_counter() - t
     print(f"warm sliding solves along ln V : {nl * nv / dt:9.0f} /s  ({dt / (nl * nv) * 1e6:7.1f} us each, {fails} failures)")
+    # pinned: the filling angle of the sliding bridge at theta + 10 deg, so that a pinned
+    # bridge with theta in the domain exists
+    betas = np.array([pr.sliding_nb(V[i], S[i], min(th[i] + 0.17, 1.5))[2] for i in range(n)])
     t = time.perf_counter()
+    fails = 0
     for i in range(n):
-        pr.pinned_nb(V[i], 0.0, 0.5 * (2 * V[i] / math.pi) ** 0.25 + 0.01)
+        fails += pr.pinned_nb(V[i], S[i], betas[i])[0] != 0
     dt = time.perf_counter() - t
-    print(f"cold pinned solves, S = 0      : {n / dt:9.0f} /s  ({dt / n * 1e6:7.1f} us each)")
+    print(f"cold pinned solves, 0 <= S < S*: {n / dt:9.0f} /s  ({dt / n * 1e6:7.1f} us each, {fails} failures)")
     print(f"rupture gaps                   : {n / t_rup:9.0f} /s  ({t_rup / n * 1e3:7.2f} ms each)")
 
 
