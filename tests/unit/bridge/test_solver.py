@@ -168,3 +168,16 @@ def test_willett_formula():
     assert solver.rupture_gap_willett(8e-3, 1.0) == pytest.approx(1.5 * 0.2, rel=1e-14)
     with pytest.raises(DomainError):
         solver.rupture_gap_willett(0.0, 0.1)
+
+
+@pytest.mark.parametrize("V,S", [(1e-8, 0.0), (1e-3, 0.05), (0.1, 0.4)])
+def test_continuous_across_the_event_switch(V, S):
+    """Below THETA_SWITCH sliding shots use the tangent-angle event, above it the sphere event:
+    both formulations give the same bridge and rupture gap at the switch."""
+    th = pr.THETA_SWITCH
+    below = pr.sliding_nb(V, S, th * (1 - 1e-13))
+    at = pr.sliding_nb(V, S, th)
+    assert below[0] == at[0] == 0
+    assert below[1] == pytest.approx(at[1], rel=1e-11)
+    assert below[2] == pytest.approx(at[2], rel=1e-11)
+    assert pr.rupture_nb(V, th * (1 - 1e-13))[7] == pytest.approx(pr.rupture_nb(V, th)[7], rel=1e-11)
