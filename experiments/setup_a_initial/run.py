@@ -40,11 +40,13 @@ def describe(bed) -> dict:
     """Fit and renewal measures of one prepared bed."""
     fit = an.fit_exponential(bed.V)
     v_new = bed.config["v_new"]
+    tiny = bed.V < 10 * v_new * bed.xi ** 3  # bridges formed during shaking that never received liquid
     _, counts = np.unique(bed.V, return_counts=True)
     return {"fit": fit._asdict(), "n_bridges": int(bed.V.size),
             "ruptures_per_bridge": bed.stats["n_ruptured"] / bed.V.size,
             "formed_per_bridge": bed.stats["n_formed"] / bed.V.size,
-            "tiny_fraction": float(np.mean(bed.V < 10 * v_new * bed.xi ** 3)),
+            "tiny_fraction": float(np.mean(tiny)), "tiny_liquid_fraction": float(bed.V[tiny].sum() / bed.V.sum()),
+            "fit_without_tiny": an.fit_exponential(bed.V[~tiny])._asdict() if (~tiny).sum() >= 2 else None,
             "largest_equal_volume_fraction": float(counts.max() / bed.V.size),
             "packing_fraction": bed.stats["packing_fraction"], "settled": bool(bed.stats["settled"]),
             "film_fraction": float(bed.film.sum() / (bed.V.sum() + bed.film.sum()))}

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from pendular.analysis import setup_a as an
+from pendular.io.packings import read_prepared
 from pendular.io.results import write_results
 from pendular.setup_a import load_experiment, prepared_bed, run_bed
 
@@ -31,7 +32,9 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     cfg, run = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles},
                                run={"t_end": args.t_end})
-    bed = prepared_bed(cfg, args.bed or out / "bed.nc", progress=not args.no_progress)
+    # a given bed file is used as it is; otherwise results/bed.nc is reused only if made with this config
+    bed = (read_prepared(args.bed) if args.bed
+           else prepared_bed(cfg, out / "bed.nc", progress=not args.no_progress))
     result: dict = {"bed": bed.summary(), "runs": []}
     for dth in run["dtheta_deg"]:
         for model in run["models"]:

@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> dict:
         result["runs"].append({"r_pol": r, "file": str(path), "n_bridges": ds.attrs["n_bridges"],
                                "mean_V": float(ds["mean_V"].values[0]),
                                "sigma_v2_end": an.final_variance(ds),
+                               "cv_end": math.sqrt(an.final_variance(ds)) / float(ds["mean_V"].values[-1]),
                                "sigma_p2_0": float(ds["sigma_p2"].values[0]),
                                "sigma_p2_end": float(ds["sigma_p2"].values[-1]),
                                "n_ruptured_run": ds.attrs["n_ruptured_run"]})
