@@ -122,3 +122,22 @@ def test_physical_time(runs):
     np.testing.assert_allclose(ds["time_s"].values, ds["time"].values * 2.1e5, rtol=1e-15)
     assert ds["time_s"].attrs["units"] == "s"
     assert ds["time"].values[-1] == T_END
+
+
+def test_run_bed_file_cli_edge(bed, table, tmp_path):
+    from pendular.errors import ConfigError
+    from pendular.io.results import open_results
+    from pendular.setup_a import run_bed_file
+
+    bed.save(tmp_path / "bed.nc")
+    with pytest.raises(DomainError, match="theta_a_deg"):
+        run_bed_file(tmp_path / "bed.nc", theta_r_deg=7.0, theta_a_deg=5.0, t_end=0.05)
+    with pytest.raises(ConfigError, match="model"):
+        run_bed_file(tmp_path / "bed.nc", theta_r_deg=7.0, theta_a_deg=32.0, t_end=0.05, model="mf", table=table)
+    ds = run_bed_file(tmp_path / "bed.nc", tmp_path / "run.nc", theta_r_deg=7.0, theta_a_deg=32.0, t_end=0.05,
+                      n_times=10, table=table)
+    back = open_results(tmp_path / "run.nc")
+    assert back.attrs["bed_path"] == str(tmp_path / "bed.nc")
+    assert back.attrs["dtheta_deg"] == pytest.approx(25.0)
+    np.testing.assert_array_equal(back["V"].values, ds["V"].values)
+    np.testing.assert_array_equal(back["V0"].values[back["alive"].values == 1] > 0, True)
