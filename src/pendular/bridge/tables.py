@@ -26,15 +26,21 @@ V = pi r^2 S + pi r^4/2 at contact radius r = beta); the contact angle enters
 beta only at relative order V^(1/4). Storing the correction c_hat keeps that
 theta dependence, on which the pinned inversion theta(V, S, beta) lives, at
 full relative accuracy (interpolating beta itself would bury it under the
-interpolation error of the theta-free part at small V), and s_hat = S*/V^(1/3) on (nx, ntheta). Interpolation is
-local tensor-product cubic Lagrange (O(h^4)); S = 0 uses a 2-D fast path.
+interpolation error of the theta-free part at small V); and on (nx, ntheta)
+s_hat = S*/V^(1/3). Interpolation is local tensor-product cubic Lagrange
+(O(h^4)); S = 0 uses a 2-D fast path.
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
-are continued as y = y_inf + c1 V^(1/4) + c2 V^(1/2), with c1, c2 fixed by the
-table's value and slope at V_min (continuous with a continuous derivative).
+are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
+linear in V^(1/4), the same two-term series for beta), with the coefficients
+fixed by the table's value and slope at V_min (continuous, with a continuous
+derivative).
+
+Measured accuracy and its limits: docs/DESIGN.md ("The bridge manifold table")
+and ``table_info``.
 
 Kernels return a status (int, 0 = ok, see ``STATUS_*``); the Python wrappers
-``sliding``, ``pinned``, ``rupture_gap``, ``sliding_dPdV`` raise
+``sliding``, ``pinned``, ``rupture_gap``, ``sliding_dPdV_array`` raise
 :class:`~pendular.errors.DomainError` / :class:`~pendular.errors.NoSolutionError`.
 Derjaguin scaling for unequal radii is the caller's job (see docs/DESIGN.md).
 """
