@@ -211,11 +211,21 @@ def plot_final_pdf_vs_rpol(runs: Mapping[float, xr.Dataset], path) -> Path:
     keys = sorted(runs)
     for r in keys:
         ds = runs[r]
-        pdf = ds["volume_pdf"].values[-1]
-        ok = pdf > 0
-        ax[0].loglog(ds["volume"].values[ok], pdf[ok], "-o", ms=3, label=f"r_pol = {r:g}")
-    ax[0].set_xlabel(r"$V(t_{end})$ [$R_0^3$]")
-    ax[0].set_ylabel(r"pdf [$R_0^{-3}$]")
+        if "V" in ds and "alive" in ds:  # the final state itself: a histogram of V / <V> on fine bins
+            V = ds["V"].values[ds["alive"].values == 1]
+            x = V / V.mean()
+            cnt, e = np.histogram(x, bins=40, range=(0.0, max(2.0, float(x.max()))))
+            ax[0].semilogy(0.5 * (e[1:] + e[:-1]), np.where(cnt > 0, cnt / (x.size * np.diff(e)), np.nan),
+                           "-o", ms=3, label=f"r_pol = {r:g}")
+            xlabel = r"$V(t_{end}) / \langle V\rangle$"
+        else:
+            pdf = ds["volume_pdf"].values[-1] * ds["mean_V"].values[-1]
+            ok = pdf > 0
+            ax[0].semilogy(ds["volume"].values[ok] / ds["mean_V"].values[-1], pdf[ok], "-o", ms=3,
+                           label=f"r_pol = {r:g}")
+            xlabel = r"$V(t_{end}) / \langle V\rangle$"
+    ax[0].set_xlabel(xlabel)
+    ax[0].set_ylabel("pdf")
     ax[0].legend(fontsize=8)
     ax[1].plot(keys, [final_variance(runs[r]) for r in keys], "o-")
     ax[1].set_xlabel(r"$r_{pol}$")
