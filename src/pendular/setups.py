@@ -1,10 +1,11 @@
 """Set-up B runs from a configuration: lattice, initial state, engine call, results.
 
 This module is the only place where the run layer (config, results files,
-CLI) talks to the transport engine, and it does so only through the engine's
-public API (docs/DESIGN.md "Engine API"): :func:`integrator_names`,
-:func:`run_config`, :func:`bench`. Everything else here is plain bookkeeping:
-time grids, Dataset attributes and the JSON summary.
+CLI, experiments) talks to the transport engine, and only through the
+public names of :mod:`pendular.transport` (``simulate``, ``initial_state``,
+``TransportParams``, ``INTEGRATORS``, ``effective_diffusion``, ``bench``) and
+``bridge.tables.get_table`` (docs/DESIGN.md "Run layer"). Everything else
+here is bookkeeping: time grids, Dataset attributes, the JSON summary, sweeps.
 """
 
 from __future__ import annotations
@@ -247,8 +248,8 @@ def run_config(cfg: RunConfig, *, restart: Checkpoint | None = None, log: Log = 
 def summary(ds: xr.Dataset) -> dict[str, Any]:
     """The JSON summary of a run (final values, counters, series) from its results Dataset.
 
-    ``bridge_steps_per_s`` = n_bridges * rhs_evaluations / wall_s (wall time of
-    the integration, compilation excluded where the engine reports it apart).
+    ``bridge_steps_per_s`` = n_bridges * rhs_evaluations / wall_s of the
+    integration loop, as the engine reports it (set-up and table loading excluded).
     """
     a = ds.attrs
     wall = float(a.get("wall_s", float("nan")))
@@ -269,7 +270,9 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "fraction_receding": last("fraction_receding"),
         "rhs_evaluations": rhs,
         "wall_s": wall,
-        "bridge_steps_per_s": (n * rhs / wall) if wall > 0 else float("nan"),
+        # the engine's figure counts only this run's evaluations (a restart excludes the earlier part)
+        "bridge_steps_per_s": float(a["bridge_steps_per_s"]) if "bridge_steps_per_s" in a
+        else ((n * rhs / wall) if wall > 0 else float("nan")),
         "D_e": float(a.get("D_e", float("nan"))),
         "tau_e": float(a.get("tau_e", float("nan"))),
         "model": str(a.get("model", "")),
