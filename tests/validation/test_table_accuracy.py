@@ -72,11 +72,9 @@ def test_pinned_inversion_vs_exact_pinned_solver(tab, solver, fresh):
     V, S, th = fresh["V"], fresh["S"], fresh["theta"]
     beta = fresh["beta"]
     thp, Pp = T.pinned(tab, V, S, beta, th, allow_outside=True)
-    sstar = fresh["Sstar"]
-    # Close to rupture the pinned problem has a second (unstable) solution at the
-    # same (V, S, beta), and a cold-started pinned_nb may land on it; compare
-    # off the fold only.
-    ok = (thp > tab.t0) & (thp < tab.t_max) & (S <= 0.95 * sstar)
+    # close to rupture the pinned problem has a second (unstable) solution at the
+    # same (V, S, beta); pinned_nb returns the one on the stable sliding family, as the table does
+    ok = (thp > tab.t0) & (thp < tab.t_max)
     exact = np.array([profile.pinned_nb(v, s, b) for v, s, b in zip(V[ok], S[ok], beta[ok])])
     good = exact[:, 0] == 0
     assert good.mean() > 0.95
