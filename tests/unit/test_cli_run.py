@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -190,3 +191,21 @@ def test_bench_json():
     assert obj["n_bridges"] == 192 and obj["bridge_steps_per_s"] > 0
     # V, beta, theta, P (float64) + mode (int8) at least; the target is <= 64
     assert 33 <= obj["state_bytes_per_bridge"] <= obj["bytes_per_bridge"]
+
+
+def test_sweep_json_and_files(tmp_path):
+    res = _run(["sweep", "--L", "3", "--t-end", "0.01", "--n-times", "6", "--no-progress",
+                "--dtheta", "0,10,20", "--out-dir", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.stderr
+    obj = json.loads(res.stdout)
+    assert obj["dtheta_deg"] == [0.0, 10.0, 20.0] and obj["theta_r_deg"] == 7.0
+    assert len(obj["sigma_v2_late"]["network"]) == 3 and obj["fit_points"] == 2
+    assert math.isfinite(obj["exponent"])
+    for f in obj["files"] + obj["figures"]:
+        assert Path(f).is_file() and Path(f).parent == tmp_path
+    ds = open_results(obj["files"][2])
+    assert ds.attrs["theta_a"] == pytest.approx(math.radians(27.0))
+    bad = _runner().invoke(main, ["sweep", "--dtheta", "0,x", "--out-dir", str(tmp_path)])
+    assert bad.exit_code == 2 and "--dtheta" in bad.stderr
+    bad = _runner().invoke(main, ["sweep", "--dtheta", "0,90", "--out-dir", str(tmp_path)])
+    assert bad.exit_code == 2 and "hysteresis.theta_a_deg = 97.0" in bad.stderr
