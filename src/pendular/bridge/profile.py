@@ -1230,7 +1230,7 @@ def rupture_gap_nb(V, theta, tol=TOL):
 def shot_detail_nb(r0, P, S, tol=TOL):
     """Raw shot result (float64[17], layout in the module's _R_* constants) for tests and diagnostics."""
     res = np.empty(_R_N)
-    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res)
+    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
     return res
 
 
@@ -1241,7 +1241,7 @@ def profile_points_nb(r0, P, S, n, tol=TOL):
     Returns (z, r) float64[n + 1] arrays [R]; both empty if the shot fails.
     """
     res = np.empty(_R_N)
-    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res)
+    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
     if res[_R_STATUS] != 0:
         return np.empty(0), np.empty(0)
     zs = np.empty(n + 1)
