@@ -25,10 +25,14 @@ steps from the last accepted point (no interpolation error).  Tolerances are
 scaled with the bridge size (lengths by min(r0, 1/|P|), the volume integral by
 V), so tiny bridges (V ~ 1e-10 at S = 0) are as accurate, relatively, as big ones.
 
-Solvers on top of the shot (all Newton iterations with this exact Jacobian):
+Solvers on top of the shot (damped Newton iterations with this exact Jacobian):
 sliding (V, S, theta -> r0, P), pinned (V, S, beta -> r0, P), and the
-rupture fold S*(V, theta): the largest gap of the constant-volume sliding family,
-found as the root of dS/dr0 = 0 along the family of fixed V and theta.
+rupture gap S*(V, theta): the end of the stable constant-volume sliding family,
+followed from S = 0 by pseudo-arclength continuation in (r0, P, S) up to the
+first zero of det d(angle, volume)/d(r0, P) (the fold; see :func:`_fold`).
+Small contact angles (theta < THETA_SWITCH) stop the sliding shot on the
+tangent-angle event and pinned shots stop on the ray at the filling angle, so
+that a nearly tangential contact (theta -> 0) stays well conditioned.
 
 Kernels return a float64 array ``out = [status, P, beta, theta, r_neck, force, V]``
 (see docs/DESIGN.md, "Exact solver core"); status 0 is success and then every
