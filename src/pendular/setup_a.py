@@ -267,6 +267,12 @@ def run_bed(bed, *, theta_r: float, theta_a: float, t_end: float, model: str = "
         if isinstance(v, (bool, int, float, np.floating, np.integer)):
             attrs[f"prepare_{k}"] = v
     attrs.update({k: v for k, v in stats.items() if isinstance(v, (int, float, str))})
+    # continuum estimate (SPEC section 3) at the mean final volume, contact (S = 0) and the mean xi
+    from pendular.transport import effective_diffusion
+
+    de = effective_diffusion(table, float(st.V.mean()), theta_r, theta_a, N_c=attrs["mean_coordination"], d=3,
+                             C=conductance, xi=float(np.mean(bed.xi)))
+    attrs["D_e"], attrs["tau_e"] = float(de.D_e), float(de.tau_e)
     attrs["liquid_drift_run"] = (float(st.V.sum()) + film - total0) / total0
     attrs["setup_wall_s"] = _time.perf_counter() - t0 - float(stats.get("wall_s", 0.0))
     ds = make_dataset(obs, attrs, extra_meta=EXTRA_VARIABLES)
