@@ -27,6 +27,7 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
     a stage of the integrator costs. The state is first relaxed by one RKC step
     from the paper's initial condition so that the mix of modes is realistic.
     Returned keys: L, n_bridges, bridge_steps_per_s, seconds_per_evaluation,
+    transport_only_bridge_steps_per_s (bead sums + stage update without the trial),
     bytes_per_bridge (state + network + integrator work arrays), state_bytes_per_bridge,
     compile_s (first call, from the numba cache if warm), setup_s, threads.
     """
@@ -76,9 +77,17 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
             if bad >= 0:
                 raise RuntimeError(f"bench trial failed at bridge {bad}")
         w = float(np.median(walls))
+        walls_t = []
+        for _ in range(int(repeats)):   # bead sums + fused stage alone (no hysteresis trial)
+            t1 = time.perf_counter()
+            pb.flux_prepare(P)
+            be.stage(0, net, P, pb.Sigma, 0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h)
+            walls_t.append(time.perf_counter() - t1)
+        w_t = float(np.median(walls_t))
         n = net.n_bridges
         return {"L": int(L), "n_bridges": n, "integrator": integrator,
                 "bridge_steps_per_s": n / w, "seconds_per_evaluation": w,
+                "transport_only_bridge_steps_per_s": n / w_t,
                 "bytes_per_bridge": (st.nbytes() + net.nbytes() + _work_bytes(net, integrator)) / n,
                 "state_bytes_per_bridge": st.nbytes() / n,
                 "compile_s": compile_s, "setup_s": setup_s, "threads": int(numba.get_num_threads()),
