@@ -991,14 +991,7 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     rupture_grid, sliding_lines = _make_build_kernels(solver)
     x, q, t = _axes(spec)
     V = np.exp(x)
-    XX, TT = np.meshgrid(V, t, indexing="ij")
-    fold = rupture_grid(XX.ravel(), TT.ravel())
-    bad = (fold[:, 0] != 0) | ~np.all(np.isfinite(fold), axis=1) | ~(fold[:, 7] > 0)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        _fail("rupture gap", XX.ravel()[i], np.nan, TT.ravel()[i], fold[i, 0])
-    fold = fold.reshape(spec.nx, spec.ntheta, 8)
-    sstar = np.ascontiguousarray(fold[:, :, 7])
+    sstar = np.empty((spec.nx, spec.ntheta))
     p = np.empty((spec.nx, spec.nq, spec.ntheta))
     b = np.empty_like(p)
     bar = None
@@ -1007,13 +1000,20 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
         bar = tqdm(total=spec.nx, desc="bridge table", unit="V")
     try:
         for i in range(spec.nx):
+            # one volume at a time (rupture folds, then the q lines) so the bar moves
+            fold = rupture_grid(np.full(spec.ntheta, V[i]), t)
+            bad = (fold[:, 0] != 0) | ~np.all(np.isfinite(fold), axis=1) | ~(fold[:, 7] > 0)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                _fail("rupture gap", V[i], np.nan, t[k], fold[k, 0])
+            sstar[i] = fold[:, 7]
             S = gap_from_q(q[None, :], V[i], sstar[i][:, None])
             S[:, 0] = 0.0
             S[:, -1] = sstar[i]
             # q = 1 is the fold itself (singular Jacobian there): take the fold bridge
             res = np.empty((spec.ntheta, spec.nq, 7))
             res[:, :-1] = sliding_lines(np.full(spec.ntheta, V[i]), t, np.ascontiguousarray(S[:, :-1]))
-            res[:, -1] = fold[i, :, :7]
+            res[:, -1] = fold[:, :7]
             bad = (res[:, :, 0] != 0) | ~np.all(np.isfinite(res[:, :, 1:3]), axis=2)
             if bad.any():
                 k, j = np.argwhere(bad)[0]
