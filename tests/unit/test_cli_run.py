@@ -209,3 +209,30 @@ def test_sweep_json_and_files(tmp_path):
     assert bad.exit_code == 2 and "--dtheta" in bad.stderr
     bad = _runner().invoke(main, ["sweep", "--dtheta", "0,90", "--out-dir", str(tmp_path)])
     assert bad.exit_code == 2 and "hysteresis.theta_a_deg = 97.0" in bad.stderr
+
+
+def test_run_that_meets_nan_stops_with_where_and_when_and_keeps_checkpoint(tmp_path, monkeypatch):
+    import pendular.transport as tr
+    from pendular.io.checkpoint import load_checkpoint
+
+    real = tr.simulate
+    seen = {"n": 0}
+
+    def poisoned(*args, **kwargs):
+        # an observer that "finds" a NaN at the 4th output time, raised inside the engine's loop
+        def observer(t, st):
+            seen["n"] += 1
+            if seen["n"] == 4:
+                raise tr.IntegrationError("NaN volume", t=t, index=17, reason="V is NaN")
+        return real(*args, observers=(observer,), **kwargs)
+
+    monkeypatch.setattr(tr, "simulate", poisoned)
+    ck = tmp_path / "ck.npz"
+    res = _runner().invoke(main, ["run", "setup-b", *TINY, "--out", str(tmp_path / "r.nc"),
+                                  "--checkpoint", str(ck)])
+    assert res.exit_code != 0 and "Traceback" not in res.stderr
+    msg = res.stderr.strip().splitlines()[-1]
+    assert "bridge 17" in msg and "V is NaN" in msg and "t = " in msg and str(ck) in msg
+    assert not (tmp_path / "r.nc").exists()
+    state = load_checkpoint(ck).data["state"]
+    assert 0 < state["t"] < 0.02 and np.all(np.isfinite(state["V"]))
