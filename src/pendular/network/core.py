@@ -42,7 +42,7 @@ class BridgeNetwork:
         Film conductance C_a of each bead (dimensionless, default 1); length 1 means uniform.
     bridges_per_bead : int32 (m,)
         n_a, the number of bridges on bead a.
-    a_ptr, b_ptr : int64 (m+1,)
+    a_ptr, b_ptr : int32 (m+1,)
         Range pointers of the bridges by first / second bead.
     b_perm : int32 (n,)
         Bridge indices sorted by ``bead_b`` (stable).
@@ -174,10 +174,10 @@ def make_network(bead_a, bead_b, n_beads: int, *, S=0.0, xi=1.0, conductance=1.0
         xi_arr = np.ascontiguousarray(xi_arr[order])
     counts_a = np.bincount(a, minlength=n_beads)
     counts_b = np.bincount(b, minlength=n_beads)
-    a_ptr = np.zeros(n_beads + 1, np.int64)
-    np.cumsum(counts_a, out=a_ptr[1:])
-    b_ptr = np.zeros(n_beads + 1, np.int64)
-    np.cumsum(counts_b, out=b_ptr[1:])
+    a_ptr = np.zeros(n_beads + 1, np.int32)   # n < 2^31 is checked above
+    a_ptr[1:] = np.cumsum(counts_a)
+    b_ptr = np.zeros(n_beads + 1, np.int32)
+    b_ptr[1:] = np.cumsum(counts_b)
     b_perm = np.argsort(b, kind="stable").astype(np.int32)
     return BridgeNetwork(
         bead_a=a.astype(np.int32), bead_b=b.astype(np.int32), S=S_arr, xi=xi_arr,
