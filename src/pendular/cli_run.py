@@ -61,7 +61,7 @@ def _physics_options(fn):
         click.option("--mean-volume", type=float, default=None, help="Mean initial bridge volume <V> [R0^3; default 0.02]."),
         click.option("--theta-r", type=float, default=None, help="Receding contact angle [deg; default 7]."),
         click.option("--t-end", type=float, default=None, help="End time [T0; default 1]."),
-        click.option("--integrator", type=str, default=None, help="Integrator name (engine registry)."),
+        click.option("--integrator", type=str, default=None, help="Registered integrator, e.g. rkc (stabilised, default) or euler (the paper's reference)."),
         click.option("--rtol", type=float, default=None, help="Integrator relative tolerance."),
         click.option("--n-times", type=int, default=None, help="Points of the log-spaced output grid."),
         click.option("--seed", type=int, default=None, help="Random seed of the initial volumes."),
@@ -88,7 +88,7 @@ def _base_config(target: str | None):
 @click.option("--theta-a", type=float, default=None, help="Advancing contact angle [deg; default 32].")
 @click.option("--model", type=click.Choice(["network", "meanfield"]), default=None, help="Transport model.")
 @click.option("--conductance", type=float, default=None, help="Bond conductance C [default 1].")
-@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Results file (netCDF).")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Results file (netCDF) [default run.nc].")
 @click.option("--figures", type=click.Path(file_okay=False), default=None, help="Write the standard figures (PNG) to this directory.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False), default=None, help="Checkpoint file written during the run.")
 @click.option("--checkpoint-every", type=float, default=None, help="Wall-clock seconds between checkpoints [default 300].")
@@ -100,12 +100,14 @@ def run(target, figures, restart, as_json, **options) -> None:
     """Run the network (or mean-field) model of set-up B.
 
     TARGET is a TOML configuration file or ``setup-b`` (the built-in set-up B
-    defaults); options override it. Examples:
+    defaults); options override it. Prints D_e and tau_e (stderr) and a
+    summary; with --json exactly one JSON object on stdout. Examples:
 
-      pendular run setup-b --L 40 --theta-r 7 --theta-a 32 --mean-volume 0.02 --t-end 1 --out run.nc
-
+    \b
+      pendular run setup-b --L 20 --theta-r 7 --theta-a 32 --mean-volume 0.02 \\
+          --t-end 1 --out run.nc --figures figures
       pendular run run.toml --json
-
+      pendular run run.toml --checkpoint run.ckpt.npz --checkpoint-every 600
       pendular run --restart run.ckpt.npz
     """
     from pendular import setups
