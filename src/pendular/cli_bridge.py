@@ -53,8 +53,8 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     S_w = scaling.rupture_gap_willett_scaled(V, sol.theta, xi)
     try:
         S_x = scaling.rupture_gap_exact_scaled(V, sol.theta, xi)
-    except ValueError:
-        S_x = float("nan")
+    except ValueError:  # outside the rupture solver's domain: reported as null, never NaN
+        S_x = None
     out = {
         "V": sol.V, "P": sol.P, "beta_deg": math.degrees(sol.beta), "theta_deg": math.degrees(sol.theta),
         "neck_radius": sol.r_neck, "force": sol.force,
@@ -72,7 +72,8 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     click.echo(f"  theta       = {math.degrees(sol.theta):.8g} deg   (contact angle)")
     click.echo(f"  neck radius = {sol.r_neck:.10g} R0")
     click.echo(f"  force       = {sol.force:.10g} gamma R0   (attractive > 0)")
-    click.echo(f"  rupture gap = {S_x:.8g} R0 exact, {S_w:.8g} R0 Willett (1 + theta/2) V^(1/3)")
+    exact = "not available" if S_x is None else f"{S_x:.8g} R0"
+    click.echo(f"  rupture gap = {exact} exact, {S_w:.8g} R0 Willett (1 + theta/2) V^(1/3)")
 
 
 @click.group()
