@@ -14,13 +14,7 @@ def register(group: click.Group) -> None:
     group.add_command(cycle)
 
 
-def _errors():
-    from pendular.cli import echo_json, user_errors
-
-    return echo_json, user_errors
-
-
-echo_json, user_errors = _errors()
+from pendular.cli import InputError, echo_json, user_errors  # noqa: E402  (cli imports us last)
 
 
 @click.command()
@@ -44,7 +38,7 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     from pendular.bridge import scaling, solver
 
     if (theta is None) == (beta is None):
-        raise click.UsageError("give exactly one of --theta (sliding) or --beta (pinned), in degrees")
+        raise InputError("give exactly one of --theta (sliding) or --beta (pinned), in degrees")
     xi = scaling.derjaguin_xi(r1, r2)
     if theta is not None:
         sol = scaling.solve_sliding_scaled(V, S, math.radians(theta), xi)

@@ -99,5 +99,8 @@ def test_bad_inputs(tab):
         drive_bridge(tab, [0.01, 0.02], theta_r=TH_A, theta_a=TH_R)
     with pytest.raises(DomainError, match="volume"):
         drive_bridge(tab, [0.01, -0.02], theta_r=TH_R, theta_a=TH_A)
-    with pytest.raises(DomainError, match="left the bridge table"):
+    with pytest.raises(DomainError, match="no bridge in the table"):
         drive_bridge(tab, [0.01, 0.01], 0.5, theta_r=TH_R, theta_a=TH_A)  # S = 0.5 beyond rupture
+    # Draining a bridge at a fixed gap S = 0.1 ruptures it (S* ~ V^(1/3)): reported, not clamped.
+    with pytest.raises(DomainError, match="left the bridge table at step"):
+        drive_bridge(tab, np.geomspace(0.01, 1e-4, 50), 0.1, theta_r=TH_R, theta_a=TH_A)
