@@ -240,7 +240,8 @@ def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, 
 
     |dP/dV| is the larger of the two one-sided difference quotients at V0 (step
     rel V0), so a kink of the return mapping at the committed state (e.g. the
-    steeper pinned branch of an advancing bridge) is covered. w_i is the
+    steeper pinned branch of an advancing bridge) is covered; at a table edge
+    only the side inside the table is used. w_i is the
     conductance-weighted degree C_a (n_a - 1) + C_b (n_b - 1) (network) or 1
     (mean field). Returns (value, first failing bridge or -1, code).
     """
@@ -261,11 +262,14 @@ def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, 
             x_ = xi[i * sX]
             _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
             _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            if st1 != 0 or st2 != 0:
+            if st1 != 0 and st2 != 0:
                 bad[c] = i
                 code[c] = FAIL_TABLE
                 break
-            k = max(abs(pp - P0[i]), abs(P0[i] - pm)) / dv
+            # at a table edge (V_max) only the inward difference exists
+            up = abs(pp - P0[i]) if st1 == 0 else 0.0
+            dn = abs(P0[i] - pm) if st2 == 0 else 0.0
+            k = max(up, dn) / dv
             if model == 0:
                 a = bead_a[i]
                 b = bead_b[i]

@@ -95,10 +95,12 @@ class NumpyBackend:
         dv = rel * V0
         up = self._trial_all(tab, net, V0 + dv, beta, theta, theta_r, theta_a)
         dn = self._trial_all(tab, net, V0 - dv, beta, theta, theta_r, theta_a)
-        bad = (up[:, 4] != 0) | (dn[:, 4] != 0)
+        bad = (up[:, 4] != 0) & (dn[:, 4] != 0)
         if bad.any():
             return 0.0, int(np.flatnonzero(bad)[0]), FAIL_TABLE
-        kq = np.maximum(np.abs(up[:, 3] - P0), np.abs(P0 - dn[:, 3])) / dv
+        ku = np.where(up[:, 4] == 0, np.abs(up[:, 3] - P0), 0.0)
+        kd = np.where(dn[:, 4] == 0, np.abs(P0 - dn[:, 3]), 0.0)
+        kq = np.maximum(ku, kd) / dv
         if model == 0:
             kq = kq * net.degree()
         if not np.all(np.isfinite(kq)):

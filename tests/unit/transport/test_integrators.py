@@ -214,3 +214,32 @@ def test_tiny_bridge_fills_as_the_small_volume_law(tab):
     t, rh = np.array(rho[2:]).T
     slope = np.polyfit(np.log(t), np.log(rh), 1)[0]
     assert -1.25 < slope < -0.95, slope
+
+
+def test_volumes_outside_the_table_are_refused_before_work(tab):
+    from pendular.errors import DomainError
+
+    net = cubic_lattice(3)
+    p = TransportParams(theta_r=TR, theta_a=TA)
+    V = np.full(net.n_bridges, 0.02)
+    V[7] = 5.0   # above the synthetic table's V_max = 1
+    with pytest.raises(DomainError, match="bridge 7"):
+        initial_state(net, tab, p, volumes=V)
+    V[7] = -1.0
+    with pytest.raises(DomainError, match=r"volumes\[7\]"):
+        initial_state(net, tab, p, volumes=V)
+    with pytest.raises(DomainError, match="mean_volume"):
+        initial_state(net, tab, p, mean_volume=-0.02, seed=1)
+
+
+def test_a_bridge_at_the_table_edge_runs(tab):
+    """V = V_max exactly: the upward difference of the stiffness bound leaves the table, the
+    downward one is used; volumes relax towards the mean, never beyond the largest (dtheta = 0)."""
+    net = cubic_lattice(3)
+    p = TransportParams(theta_r=TA, theta_a=TA)
+    V = np.full(net.n_bridges, 0.3)
+    V[0] = 1.0
+    st = initial_state(net, tab, p, volumes=V)
+    r = simulate(net, st, p, table=tab, t_end=0.01, progress=False)
+    assert r.state.V.max() < 1.0
+    assert np.all(np.diff(r.series["V_max"]) <= 0)
