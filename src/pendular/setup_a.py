@@ -191,14 +191,23 @@ def run_bed(bed, *, theta_r: float, theta_a: float, t_end: float, model: str = "
     the exact rupture gap (module docstring). ``conductance``: C of every film
     (network: per bead; mean field: C).
 
-    Variables: :data:`pendular.io.results.VARIABLES` (scalar series on ``time``,
-    PDFs, binned relaxation ``binned_mean_V`` on (time, initial_bin)), and with
-    ``save_state`` the final state plus :data:`EXTRA_VARIABLES` on ``bridge``
-    (in the network's bridge order = the bed's). Attributes: model, integrator,
-    theta_r, theta_a, dtheta_deg, T0_s, n_bridges, n_beads, mean_coordination,
-    film_volume, liquid_total (bridges + films), n_beyond_exact,
-    n_beyond_willett, n_ruptured_beyond, prepare_* (the bed's statistics),
-    bed_config_json, the engine's run statistics.
+    Bridges that drain to their exact rupture gap during the run rupture
+    (agitation rule, liquid conserved) and the run continues without them
+    (:func:`_run_with_ruptures`).
+
+    Variables: :data:`pendular.io.results.VARIABLES` (scalar series on ``time``
+    over the existing bridges, ``volume_drift`` including films; PDFs; binned
+    relaxation ``binned_mean_V`` on (time, initial_bin), ruptured bridges counted
+    with V = 0) plus ``n_alive``, ``film_V`` on ``time``; with ``save_state`` the
+    final state on ``bridge`` (the bed's order; ruptured bridges V = 0, ``alive`` = 0)
+    and ``V0, S, xi, bead_i, bead_j``. Attributes: model, integrator, theta_r,
+    theta_a, dtheta_deg, T0_s, n_bridges (at t = 0), n_bridges_final, n_beads,
+    mean_coordination, film_volume(_initial), liquid_total (bridges + films),
+    liquid_drift_run, n_beyond_exact, n_beyond_willett, max_gap_ratio,
+    n_ruptured_beyond, n_ruptured_run, n_segments, D_e [R0^2/T0], tau_e [T0]
+    (engine's effective_diffusion at the final <V>, S = 0, mean xi), prepare_*
+    (the bed's statistics), bed_config_json, the engine's run statistics
+    (wall_s over all segments).
     Raises DomainError / ConfigError for bad input, pendular.setups.RunFailed if
     the integration leaves the table or meets NaN.
     """
@@ -257,8 +266,9 @@ def run_bed(bed, *, theta_r: float, theta_a: float, t_end: float, model: str = "
         "dtheta_deg": math.degrees(theta_a - theta_r), "T0_s": float(T0), "t_end": float(t_end),
         "n_bridges": int(V0.size), "n_bridges_final": network.n_bridges, "n_beads": network.n_beads,
         "mean_coordination": bed.to_network().mean_coordination(), "mean_volume": float(V0.mean()),
-        "film_volume": film, "film_volume_initial": float(bed.film.sum()), "liquid_total": total0, "n_beyond_exact": chk.n_beyond_exact,
-        "n_beyond_willett": chk.n_beyond_willett, "max_gap_ratio": chk.max_gap_ratio,
+        "film_volume": film, "film_volume_initial": float(bed.film.sum()), "liquid_total": total0,
+        "n_beyond_exact": chk.n_beyond_exact, "n_beyond_willett": chk.n_beyond_willett,
+        "max_gap_ratio": chk.max_gap_ratio,
         "n_ruptured_beyond": n_rupt, "bed_config_json": json.dumps(bed.config, default=str),
         "units": "lengths R0, volumes R0^3, pressures gamma/R0, time T0 (time_s: s), angles rad",
         "created": _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime()),
@@ -356,6 +366,8 @@ def _run_with_ruptures(bed, table, params, *, model, integrator, t_end, grid, pt
     rec = _Recorder(bed.V, film, total, grid, ptimes, n_pdf_bins, n_initial_bins)
     ids = np.arange(bed.V.size)
     net = bed.to_network(conductance=conductance)
+    if not (np.array_equal(net.bead_a, bi) and np.array_equal(net.bead_b, bj)):
+        raise DomainError("bed bridges are not sorted by (i, j); the network would reorder them")
     st = initial_state(net, table, params, volumes=bed.V, backend=backend)
     wall = 0.0
     n_rhs = n_steps = n_rej = 0
