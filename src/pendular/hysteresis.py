@@ -51,21 +51,8 @@ def initial_state(tab, V, S, xi, theta):
 
 
 @jit
-def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
-    """Return-mapping update of one bridge to the new volume ``V``.
-
-    Parameters: table ``tab`` (``BridgeTable``), volume V [R0^3], gap S [R0],
-    Derjaguin factor xi, committed filling angle ``beta_old`` and contact angle
-    ``theta_old`` [rad] (the latter only seeds the Newton inversion), receding
-    and advancing angles [rad].
-
-    Returns ``(mode, beta, theta, P, status)``; status 0 means success, any
-    other value is a table status (out of domain) and the other outputs must
-    not be used.
-    """
-    inv = 1.0 / xi
-    V0 = V * inv * inv * inv
-    S0 = S * inv
+def _trial_by_inversion(tab, V0, S0, inv, beta_old, theta_old, theta_r, theta_a):
+    """Return mapping by inverting beta(V, S, theta) = beta_old first (unit spheres, scaled inputs)."""
     theta_t, P_t, status = _t.pinned_lookup(tab, V0, S0, beta_old, theta_old)
     # A trial angle beyond the table's theta range is flagged by the lookup
     # (status ABOVE/BELOW) with theta_t clamped to that edge: it is outside
@@ -77,6 +64,76 @@ def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
         P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta_r)
         return RECEDING, beta, theta_r, P0 * inv, status
     return PINNED, beta_old, theta_t, P_t * inv, status
+
+
+@jit
+def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
+    """Return-mapping update of one bridge to the new volume ``V``.
+
+    Parameters: table ``tab`` (``BridgeTable``), volume V [R0^3], gap S [R0],
+    Derjaguin factor xi, committed filling angle ``beta_old`` and contact angle
+    ``theta_old`` [rad] (the latter only seeds the Newton inversion), receding
+    and advancing angles [rad].
+
+    Returns ``(mode, beta, theta, P, status)``; status 0 means success, any
+    other value is a table status (out of domain) and the other outputs must
+    not be used.
+
+    The trial pinned angle theta_t solves beta(V, S, theta_t) = beta_old. As
+    beta decreases with theta at fixed V and S, theta_t > theta_a exactly when
+    beta(V, S, theta_a) > beta_old, so one sliding lookup decides (and gives)
+    the advancing state and another the receding one; the Newton inversion
+    runs only for bridges that stay pinned, bracketed in [theta_r, theta_a].
+    Any lookup failure falls back to the plain inversion, which reports it.
+    """
+    inv = 1.0 / xi
+    V0 = V * inv * inv * inv
+    S0 = S * inv
+    Pa, ba, st = _t.sliding_lookup(tab, V0, S0, theta_a)
+    if st != OK:
+        return _trial_by_inversion(tab, V0, S0, inv, beta_old, theta_old, theta_r, theta_a)
+    if ba > beta_old:
+        return ADVANCING, ba, theta_a, Pa * inv, OK
+    if theta_r < theta_a:
+        Pr, br, st = _t.sliding_lookup(tab, V0, S0, theta_r)
+        if st != OK:
+            return _trial_by_inversion(tab, V0, S0, inv, beta_old, theta_old, theta_r, theta_a)
+    else:
+        Pr, br = Pa, ba
+    if br < beta_old:
+        return RECEDING, br, theta_r, Pr * inv, OK
+    guess = min(max(theta_old, theta_r), theta_a)
+    th, Pp, st = _t.pinned_lookup(tab, V0, S0, beta_old, guess)
+    if st != OK:
+        return _trial_by_inversion(tab, V0, S0, inv, beta_old, theta_old, theta_r, theta_a)
+    # Newton stops within 1e-13 rad: keep theta in [theta_r, theta_a] exactly.
+    return PINNED, beta_old, min(max(th, theta_r), theta_a), Pp * inv, OK
+
+
+def trial_state_np(tab, V, S, xi, beta_old, theta_r, theta_a):
+    """NumPy twin of :func:`trial_state` over arrays, by the inversion rule and bisection.
+
+    Independent of the kernel's bracketing and Newton: it inverts
+    beta(V, S, theta) = beta_old with :func:`pendular.bridge.tables.pinned_lookup_np`
+    (plain bisection) and slides where the root leaves [theta_r, theta_a].
+    Returns arrays (mode, beta, theta, P, status).
+    """
+    V, S, xi, beta_old = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                               for a in (V, S, xi, beta_old)))
+    V0, S0 = V / xi**3, S / xi
+    th, P, st = _t.pinned_lookup_np(tab, V0, S0, beta_old)
+    above = (st == _t.STATUS_THETA_ABOVE) | ((st == OK) & (th > theta_a))
+    below = (st == _t.STATUS_THETA_BELOW) | ((st == OK) & (th < theta_r))
+    mode = np.where(above, ADVANCING, np.where(below, RECEDING, PINNED)).astype(np.int8)
+    Pa, ba, sa = _t.sliding_lookup_np(tab, V0, S0, np.full(V.shape, theta_a))
+    Pr, br, sr = _t.sliding_lookup_np(tab, V0, S0, np.full(V.shape, theta_r))
+    beta = np.where(above, ba, np.where(below, br, beta_old))
+    theta = np.where(above, theta_a, np.where(below, theta_r, th))
+    P = np.where(above, Pa, np.where(below, Pr, P)) / xi
+    status = np.where(above, sa, np.where(below, sr, st))
+    status = np.where((st == _t.STATUS_THETA_ABOVE) | (st == _t.STATUS_THETA_BELOW) | (st == OK),
+                      status, st)
+    return mode, beta, theta, P, status
 
 
 @jit

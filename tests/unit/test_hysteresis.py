@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pendular.bridge import tables as t
-from pendular.hysteresis import ADVANCING, PINNED, RECEDING, drive_bridge, initial_state, trial_state
+from pendular.hysteresis import (ADVANCING, PINNED, RECEDING, drive_bridge, initial_state, trial_state,
+                                 trial_state_np)
 from pendular.errors import DomainError
 
 TH_R, TH_A = np.radians(7.0), np.radians(32.0)
@@ -104,3 +105,23 @@ def test_bad_inputs(tab):
     # Draining a bridge at a fixed gap S = 0.1 ruptures it (S* ~ V^(1/3)): reported, not clamped.
     with pytest.raises(DomainError, match="left the bridge table at step"):
         drive_bridge(tab, np.geomspace(0.01, 1e-4, 50), 0.1, theta_r=TH_R, theta_a=TH_A)
+
+
+def test_kernel_matches_numpy_twin_on_random_states(tab):
+    """Bracketed numba kernel vs the NumPy twin (inversion by bisection) on random states."""
+    rng = np.random.default_rng(7)
+    n = 400
+    S = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(0.0, 0.05, n))
+    V_old = np.exp(rng.uniform(np.log(2e-3), np.log(0.2), n))
+    th_old = rng.uniform(TH_R, TH_A, n)
+    beta_old = np.array([t.sliding_lookup(tab, v, s, th)[1] for v, s, th in zip(V_old, S, th_old)])
+    V = V_old * np.exp(rng.normal(0.0, 0.15, n))  # grow or shrink: all three outcomes occur
+    ref = trial_state_np(tab, V, S, 1.0, beta_old, TH_R, TH_A)
+    got = [trial_state(tab, v, s, 1.0, b, th, TH_R, TH_A) for v, s, b, th in zip(V, S, beta_old, th_old)]
+    mode = np.array([g[0] for g in got])
+    assert np.all(np.array([g[4] for g in got]) == ref[4])
+    ok = ref[4] == 0
+    assert set(mode[ok]) == {ADVANCING, PINNED, RECEDING}
+    np.testing.assert_array_equal(mode[ok], ref[0][ok])
+    for k in (1, 2, 3):  # beta, theta, P
+        np.testing.assert_allclose(np.array([g[k] for g in got])[ok], ref[k][ok], rtol=1e-9, atol=1e-12)
