@@ -64,7 +64,7 @@ from pendular._jit import jit, pjit
 from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-5"
+TABLE_FORMAT = "pendular-bridge-table-6"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -130,6 +130,8 @@ class BridgeTable(NamedTuple):
     err_theta_rms: float
     err_Sstar_max: float
     err_Sstar_rms: float
+    tk: float = 0.0
+    tks: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,10 +146,11 @@ class TableSpec:
     V_min: float = 1e-10
     V_max: float = 1.0
     nx: int = 64
-    nq: int = 32
-    ntheta: int = 48
+    nq: int = 24
+    ntheta: int = 64
     theta_min: float = 0.0
     theta_max: float = math.radians(85.0)
+    theta_stretch: float = 1.0
     check_theta_max: float = math.radians(80.0)
     n_check: int = 2000
     seed: int = 20261214
@@ -158,13 +161,15 @@ class TableSpec:
         for name in ("nx", "nq", "ntheta"):
             if int(getattr(self, name)) < 4:
                 raise DomainError(f"TableSpec {name} = {getattr(self, name)!r} is outside the allowed range [4, inf)")
+        if not (0.0 <= self.theta_stretch <= 5.0):
+            raise DomainError(f"TableSpec theta_stretch = {self.theta_stretch!r} is outside the allowed range [0, 5]")
         if not (self.theta_min < self.theta_max):
             raise DomainError(f"TableSpec theta_min = {self.theta_min!r} must be < theta_max = {self.theta_max!r}")
 
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=128, nq=64, ntheta=96, n_check=3000),
+    "fine": TableSpec(nx=128, nq=48, ntheta=128, n_check=3000),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
@@ -263,6 +268,22 @@ def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
 
 
 @jit
+def _tmap(tab, theta):
+    """Mapped theta coordinate phi(theta) [rad] (nodes uniform in phi) and dphi/dtheta.
+
+    phi = t0 + (t_max - t0) (1 + sinh(k y)/sinh(k))/2, y = 2 (theta - t0)/(t_max - t0) - 1:
+    nodes are denser near both ends of the range by cosh(k) relative to the middle
+    (the fold pressure at small theta and the end of the symmetric family at large
+    theta vary fastest). k = 0 (``tab.tk``) is the uniform axis phi = theta.
+    """
+    if tab.tk == 0.0:
+        return theta, 1.0
+    w = tab.t_max - tab.t0
+    a = tab.tk * (2.0 * (theta - tab.t0) / w - 1.0)
+    return tab.t0 + 0.5 * w * (1.0 + math.sinh(a) / tab.tks), tab.tk * math.cosh(a) / tab.tks
+
+
+@jit
 def _check_inputs(tab, V, S, theta):
     """Status of (V, S, theta) before any lookup; NaN fails every comparison."""
     if not (V > 0.0) or not (V < np.inf):
@@ -285,7 +306,8 @@ def _s0_eval(tab, x, theta):
     """S = 0: (p_hat, c_hat, dp/dx, dc/dx, dp/dtheta, dc/dtheta), small-V continuation below x0."""
     nx = tab.p0.shape[0]
     nt = tab.p0.shape[1]
-    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    ph, ph_t = _tmap(tab, theta)
+    it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wt = weights(ut)
     dwt = dweights(ut)
     xe = x if x > tab.x0 else tab.x0
@@ -296,12 +318,12 @@ def _s0_eval(tab, x, theta):
     bv, bx, bt, bxt = _sum2(tab.b0, ix, wx, dwx, it, wt, dwt)
     px /= tab.hx
     bx /= tab.hx
-    pt /= tab.ht
-    bt /= tab.ht
+    pt *= ph_t / tab.ht
+    bt *= ph_t / tab.ht
     if x >= tab.x0:
         return pv, bv, px, bx, pt, bt
-    pxt /= tab.hx * tab.ht
-    bxt /= tab.hx * tab.ht
+    pxt *= ph_t / (tab.hx * tab.ht)
+    bxt *= ph_t / (tab.hx * tab.ht)
     # y = y_inf + c1 e + c2 e^2 with e = (V/V_min)^(1/4): value and slope matched at V_min.
     e = math.exp(0.25 * (x - tab.x0))
     c = math.cos(theta)
@@ -327,9 +349,10 @@ def _sstar_eval(tab, x, theta):
     nx = tab.s.shape[0]
     nt = tab.s.shape[1]
     ix, ux = stencil(x, tab.x0, tab.hx, nx)
-    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    ph, ph_t = _tmap(tab, theta)
+    it, ut = stencil(ph, tab.t0, tab.ht, nt)
     v, vx, vt, _ = _sum2(tab.s, ix, weights(ux), dweights(ux), it, weights(ut), dweights(ut))
-    return v, vx / tab.hx, vt / tab.ht
+    return v, vx / tab.hx, vt * ph_t / tab.ht
 
 
 @jit
@@ -364,7 +387,8 @@ def _eval(tab, x, S, theta):
     nt = tab.p.shape[2]
     ix, ux = stencil(x, tab.x0, tab.hx, nx)
     iq, uq = stencil(q, 0.0, tab.hq, nq)
-    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    ph, ph_t = _tmap(tab, theta)
+    it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wx = weights(ux)
     dwx = dweights(ux)
     wq = weights(uq)
@@ -377,8 +401,8 @@ def _eval(tab, x, S, theta):
     bx /= tab.hx
     pq /= tab.hq
     bq /= tab.hq
-    pt /= tab.ht
-    bt /= tab.ht
+    pt *= ph_t / tab.ht
+    bt *= ph_t / tab.ht
     return STATUS_OK, pv, bv, px + pq * q_x, bx + bq * q_x, pt + pq * q_t, bt + bq * q_t
 
 
@@ -389,7 +413,8 @@ def _eval_values(tab, x, S, theta):
         nx = tab.p0.shape[0]
         nt = tab.p0.shape[1]
         ix, ux = stencil(x, tab.x0, tab.hx, nx)
-        it, ut = stencil(theta, tab.t0, tab.ht, nt)
+        ph, _ = _tmap(tab, theta)
+        it, ut = stencil(ph, tab.t0, tab.ht, nt)
         wx = weights(ux)
         wt = weights(ut)
         return STATUS_OK, _sum2v(tab.p0, ix, wx, it, wt), _sum2v(tab.b0, ix, wx, it, wt)
@@ -401,7 +426,8 @@ def _eval_values(tab, x, S, theta):
     nq = tab.p.shape[1]
     nt = tab.p.shape[2]
     ix, ux = stencil(x, tab.x0, tab.hx, nx)
-    it, ut = stencil(theta, tab.t0, tab.ht, nt)
+    ph, _ = _tmap(tab, theta)
+    it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wx = weights(ux)
     wt = weights(ut)
     sh = _sum2v(tab.s, ix, wx, it, wt)
@@ -675,6 +701,24 @@ def rupture_lookup_many(tab, V, theta):
 
 # --------------------------------------------------------------------------- NumPy twins
 
+def tmap_np(tab, theta):
+    """NumPy twin of the mapped theta coordinate phi(theta) [rad] (see ``_tmap``)."""
+    theta = np.asarray(theta, dtype=np.float64)
+    if tab.tk == 0.0:
+        return theta
+    w = tab.t_max - tab.t0
+    return tab.t0 + 0.5 * w * (1.0 + np.sinh(tab.tk * (2.0 * (theta - tab.t0) / w - 1.0)) / tab.tks)
+
+
+def theta_of_phi(phi, theta_min, theta_max, k):
+    """Inverse of the theta mapping: theta [rad] at mapped coordinate(s) ``phi`` (k = 0: identity)."""
+    phi = np.asarray(phi, dtype=np.float64)
+    if k == 0.0:
+        return phi
+    w = theta_max - theta_min
+    return theta_min + 0.5 * w * (1.0 + np.arcsinh(np.sinh(k) * (2.0 * (phi - theta_min) / w - 1.0)) / k)
+
+
 def _gather2(a, ix, wx, it, wt):
     """sum_ik wx[..., i] wt[..., k] a[ix + i, it + k] for arrays of points."""
     out = np.zeros(ix.shape)
@@ -718,7 +762,7 @@ def _values_np(tab, x, S, theta):
         xz, tz = x[zero], theta[zero]
         xe = np.maximum(xz, tab.x0)
         ix, ux = stencil_np(xe, tab.x0, tab.hx, nx)
-        it, ut = stencil_np(tz, tab.t0, tab.ht, nt)
+        it, ut = stencil_np(tmap_np(tab, tz), tab.t0, tab.ht, nt)
         wx, dwx = weights_np(ux), dweights_np(ux) / tab.hx
         wt = weights_np(ut)
         pz = _gather2(tab.p0, ix, wx, it, wt)
@@ -738,7 +782,7 @@ def _values_np(tab, x, S, theta):
     if nz.any():
         xs, ss, ts = x[nz], S[nz], theta[nz]
         ix, ux = stencil_np(xs, tab.x0, tab.hx, nx)
-        it, ut = stencil_np(ts, tab.t0, tab.ht, nt)
+        it, ut = stencil_np(tmap_np(tab, ts), tab.t0, tab.ht, nt)
         wx, wt = weights_np(ux), weights_np(ut)
         sstar = _gather2(tab.s, ix, wx, it, wt) * np.exp(xs / 3.0)
         rv = np.sqrt(np.exp(xs))
@@ -793,7 +837,7 @@ def rupture_lookup_np(tab, V, theta):
     xg = np.clip(x[good], tab.x0, tab.x_max)
     nx, nt = tab.s.shape
     ix, ux = stencil_np(xg, tab.x0, tab.hx, nx)
-    it, ut = stencil_np(theta[good], tab.t0, tab.ht, nt)
+    it, ut = stencil_np(tmap_np(tab, theta[good]), tab.t0, tab.ht, nt)
     out = np.zeros(V.shape)
     out[good] = _gather2(tab.s, ix, weights_np(ux), it, weights_np(ut)) * np.exp(xg / 3.0)
     return out, st
@@ -915,7 +959,9 @@ def rupture_gap(tab: BridgeTable, V, theta):
 def _axes(spec: TableSpec):
     x = np.linspace(math.log(spec.V_min), math.log(spec.V_max), spec.nx)
     q = np.linspace(0.0, 1.0, spec.nq)
-    t = np.linspace(spec.theta_min, spec.theta_max, spec.ntheta)
+    t = theta_of_phi(np.linspace(spec.theta_min, spec.theta_max, spec.ntheta), spec.theta_min, spec.theta_max,
+                     spec.theta_stretch)
+    t[0], t[-1] = spec.theta_min, spec.theta_max  # exact edges (asinh(sinh k)/k rounds)
     return x, q, t
 
 
@@ -1026,7 +1072,7 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
         if bar is not None:
             bar.close()
     tab = _assemble(spec, p, b, sstar / np.cbrt(V)[:, None], build_time_s=0.0)
-    errors = measure_errors(tab, spec, solver)
+    errors = measure_errors(tab, spec, solver, kernels=(rupture_grid, sliding_lines))
     build_time = time.perf_counter() - t_start
     return tab._replace(build_time_s=build_time, **errors)
 
@@ -1034,7 +1080,9 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
 def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     x, q, t = _axes(spec)
     fields = dict(
-        x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]), ht=float(t[1] - t[0]),
+        x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]),
+        ht=float((spec.theta_max - spec.theta_min) / (spec.ntheta - 1)),
+        tk=float(spec.theta_stretch), tks=float(math.sinh(spec.theta_stretch)),
         x_max=float(x[-1]), t_max=float(t[-1]),
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
         s=np.ascontiguousarray(s, dtype=np.float64),
@@ -1047,7 +1095,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     return BridgeTable(**fields)
 
 
-def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver: SolverFns):
+def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver: SolverFns, *, kernels=None):
     """Seeded random off-grid points over the table domain with exact solver values.
 
     A quarter of the points have S = 0 (the plane the lattice runs use); the rest
@@ -1059,7 +1107,8 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
     q = rng.uniform(0.0, 1.0, n)
     q[: n // 4] = 0.0
     V = np.exp(x)
-    rupture_grid, sliding_lines = _make_build_kernels(solver)
+    # compiling the parallel build kernels costs seconds: reuse the build's own
+    rupture_grid, sliding_lines = kernels or _make_build_kernels(solver)
     fold = rupture_grid(V, th)
     if np.any(fold[:, 0] != 0):
         i = int(np.flatnonzero(fold[:, 0])[0])
@@ -1078,14 +1127,14 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
     return dict(V=V, S=S, theta=th, P=res[:, 1], beta=res[:, 2], Sstar=sstar)
 
 
-def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns) -> dict:
+def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns, *, kernels=None) -> dict:
     """Interpolation errors vs the exact solver at ``spec.n_check`` random off-grid points.
 
     Relative errors in P (to max(|P|, 1/D), D = sqrt(S^2 + 2V/pi), as P crosses zero), beta, S*;
     absolute error [rad] in theta recovered from
     the exact beta by the pinned inversion. Returns the err_* fields of BridgeTable.
     """
-    pts = sample_points(tab, spec.n_check, spec.seed, spec.check_theta_max, solver)
+    pts = sample_points(tab, spec.n_check, spec.seed, spec.check_theta_max, solver, kernels=kernels)
     V, S, th = pts["V"], pts["S"], pts["theta"]
     P, beta, st = sliding_lookup_many(tab, V, S, th)
     sl, _ = rupture_lookup_many(tab, V, th)
@@ -1186,7 +1235,8 @@ def table_info(tab: BridgeTable) -> dict:
     """Grid, domain, build time and measured interpolation errors of a table (plain dict)."""
     nx, nq, nt = tab.p.shape
     return {
-        "grid": {"nx": nx, "nq": nq, "ntheta": nt, "hx": tab.hx, "htheta_deg": math.degrees(tab.ht)},
+        "grid": {"nx": nx, "nq": nq, "ntheta": nt, "hx": tab.hx, "htheta_deg": math.degrees(tab.ht),
+                 "theta_stretch": tab.tk},
         "domain": {"V_min": math.exp(tab.x0), "V_max": math.exp(tab.x_max),
                    "theta_min_deg": math.degrees(tab.t0), "theta_max_deg": math.degrees(tab.t_max),
                    "S": "0 .. S*(V, theta) (exact rupture gap)",

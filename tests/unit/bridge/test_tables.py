@@ -53,7 +53,9 @@ def fake_rupture(V, theta):
 
 
 FAKE = T.SolverFns(fake_sliding, fake_rupture, "fake-1")
-SPEC = T.TableSpec(V_min=1e-10, V_max=0.3, nx=40, nq=12, ntheta=12, n_check=400)
+# the default stretched theta axis (theta_stretch = 1); 16 theta nodes keep the
+# stand-in's interpolation error well below the V^(1/4) corrections checked below
+SPEC = T.TableSpec(V_min=1e-10, V_max=0.3, nx=40, nq=12, ntheta=16, n_check=400)
 
 
 def exact(V, S, theta):
@@ -306,7 +308,7 @@ def test_cache_roundtrip(tmp_path, monkeypatch):
 def test_table_info(tab):
     info = T.table_info(tab)
     assert info["grid"] == {"nx": SPEC.nx, "nq": SPEC.nq, "ntheta": SPEC.ntheta,
-                            "hx": tab.hx, "htheta_deg": math.degrees(tab.ht)}
+                            "hx": tab.hx, "htheta_deg": math.degrees(tab.ht), "theta_stretch": SPEC.theta_stretch}
     assert info["domain"]["V_min"] == pytest.approx(SPEC.V_min)
     err = info["errors"]
     assert err["n_points"] == SPEC.n_check
@@ -329,3 +331,35 @@ def test_s0_fast_path_matches_general_path(tab):
     P3, _, st3 = T.sliding_dPdV_many(tab, V, np.zeros(V.size), th)
     np.testing.assert_array_equal(st3, st)
     np.testing.assert_allclose(P3, P2, rtol=1e-14)
+
+
+@pytest.mark.parametrize("k", [0.0, 1.0, 2.5])
+def test_theta_mapping_inverse_and_slope(k):
+    # phi(theta) maps the theta nodes onto a uniform grid; its inverse and slope are closed forms
+    spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k)
+    tab = T._assemble(spec, np.zeros((8, 5, 9)), np.zeros((8, 5, 9)), np.ones((8, 9)), build_time_s=0.0)
+    _, _, t = T._axes(spec)
+    phi_nodes = tab.t0 + tab.ht * np.arange(9)
+    np.testing.assert_allclose(T.tmap_np(tab, t), phi_nodes, rtol=0, atol=1e-14)
+    assert t[0] == spec.theta_min and t[-1] == spec.theta_max
+    th = np.linspace(spec.theta_min, spec.theta_max, 41)
+    np.testing.assert_allclose(T.theta_of_phi(T.tmap_np(tab, th), spec.theta_min, spec.theta_max, k), th,
+                               rtol=0, atol=1e-14)
+    h = 1e-6
+    for x in th[1:-1]:
+        ph, slope = T._tmap(tab, x)
+        assert ph == pytest.approx(float(T.tmap_np(tab, x)), abs=1e-15)
+        fd = (T.tmap_np(tab, x + h) - T.tmap_np(tab, x - h)) / (2 * h)
+        assert slope == pytest.approx(float(fd), rel=1e-8)
+    # nodes are denser at both ends than in the middle (local density ratio cosh(k))
+    mid = 0.5 * (spec.theta_min + spec.theta_max)
+    assert T._tmap(tab, spec.theta_min)[1] / T._tmap(tab, mid)[1] == pytest.approx(math.cosh(k), rel=1e-12)
+    assert T._tmap(tab, spec.theta_max)[1] == pytest.approx(T._tmap(tab, spec.theta_min)[1], rel=1e-12)
+    d = np.diff(t)
+    if k > 0:
+        assert d[0] < d[len(d) // 2] and d[-1] < d[len(d) // 2]
+
+
+def test_theta_stretch_out_of_range():
+    with pytest.raises(DomainError):
+        T.TableSpec(theta_stretch=-1.0)
