@@ -16,13 +16,38 @@ class NumbaBackend:
 
     name = "numba"
 
-    def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P):
-        """P (n,) = trial pressure at V0 + cD D from committed (beta, theta); returns (bad, code)."""
+    def __init__(self, fast_path: bool = True):
+        self.use_fast_path = bool(fast_path)
+
+    def fast_path(self, tab, net, params):
+        """Per-run fast trial tables (:mod:`pendular.bridge.fastpath`) or None where not eligible.
+
+        Eligible: every bridge at S = 0, xi = 1 and theta_r, theta_a inside the table
+        (set-up B); built in ~0.05 s (plus compilation once). ``fast_path=False`` at
+        construction always gives None (the general path, e.g. as a reference).
+        """
+        from pendular.bridge import fastpath
+
+        if not self.use_fast_path or not fastpath.eligible(net, params.theta_r, params.theta_a, tab):
+            return None
+        return fastpath.build_fast_path(tab, float(params.theta_r), float(params.theta_a))
+
+    def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P, fast=None):
+        """P (n,) = trial pressure at V0 + cD D from committed (beta, theta); returns (bad, code).
+
+        ``fast``: a :class:`~pendular.bridge.fastpath.FastPath` for these angles (or None).
+        """
+        if fast is not None:
+            return k.trial_pressures_fast(fast, tab, V0, D, float(cD), net.S, net.xi, beta, theta,
+                                          float(theta_r), float(theta_a), P)
         return k.trial_pressures(tab, V0, D, float(cD), net.S, net.xi, beta, theta,
                                  float(theta_r), float(theta_a), P)
 
-    def commit(self, tab, net, V0, D, cD, beta, theta, mode, theta_r, theta_a, P):
+    def commit(self, tab, net, V0, D, cD, beta, theta, mode, theta_r, theta_a, P, fast=None):
         """V0 += cD D and return-mapped (beta, theta, mode, P) in place; returns failure count."""
+        if fast is not None:
+            return int(k.commit_fast(fast, tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
+                                     float(theta_r), float(theta_a), P))
         return int(k.commit(tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
                             float(theta_r), float(theta_a), P))
 
@@ -45,8 +70,13 @@ class NumbaBackend:
                        float(Pbar), float(CNc), Dprev, Dcur, F0, float(mu), float(nu), float(mut),
                        float(gt), float(h))
 
-    def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel):
+    def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel, fast=None):
         """max_i w_i |dP/dV|_i (see numba_kernels.stiffness); returns (value, bad, code)."""
+        if fast is not None:
+            v, i, c = k.stiffness_fast(fast, model, tab, V0, net.S, net.xi, beta, theta,
+                                       float(theta_r), float(theta_a), P0, net.bead_a, net.bead_b,
+                                       net.bridges_per_bead, net.conductance, float(rel))
+            return float(v), int(i), int(c)
         v, i, c = k.stiffness(model, tab, V0, net.S, net.xi, beta, theta, float(theta_r),
                               float(theta_a), P0, net.bead_a, net.bead_b, net.bridges_per_bead,
                               net.conductance, float(rel))

@@ -21,6 +21,7 @@ from numba import prange
 
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
+from pendular.bridge.fastpath import fast_trial
 from pendular.hysteresis import initial_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
@@ -328,3 +329,139 @@ def initial_states(tab, V, S, xi, theta, beta_out, P_out):
             beta_out[i] = b
             P_out[i] = p
     return _first_bad(bad, code)
+
+
+# --- fast path (S = 0, xi = 1, one (theta_r, theta_a): bridge/fastpath.py) -------------------
+# Same kernels as above with the per-bridge trial taken from the resampled run tables ``ft``;
+# a bridge the fast path cannot handle (V outside (0, V_max]) goes through the general
+# trial_state on ``tab``, so failures and their codes are those of the general path.
+
+
+@jit
+def _trial_fast(ft, tab, v, S, xi, beta_old, theta_old, theta_r, theta_a):
+    md, b, th, p, st = fast_trial(ft, v, beta_old)
+    if st == 0:
+        return md, b, th, p, 0
+    return trial_state(tab, v, S, xi, beta_old, theta_old, theta_r, theta_a)
+
+
+@jit
+def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, theta_a, P):
+    """General-path trial of bridges lo..hi-1 into P: (first failing bridge or -1, code)."""
+    for i in range(lo, hi):
+        v = V0[i] + cD * D[i]
+        if not (v > 0.0):
+            return i, (FAIL_VOLUME if v == v else FAIL_NONFINITE)
+        _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                     theta_r, theta_a)
+        if st != 0:
+            return i, FAIL_TABLE
+        if not np.isfinite(p):
+            return i, FAIL_NONFINITE
+        P[i] = p
+    return -1, FAIL_NONE
+
+
+@pjit
+def trial_pressures_fast(ft, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
+    """:func:`trial_pressures` through the fast path ``ft``. Returns (first failing bridge or -1, code).
+
+    The hot loop holds only the fast trial (its P is finite by construction: finite
+    tables, V in (0, V_max]); a chunk with any bridge outside the fast path's range
+    (status != 0, which includes V <= 0 or NaN) is redone by the general path, which
+    also reports the failure. Keeping the general fallback out of the hot loop
+    halved its cost (measured, 1 thread).
+    """
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    slow = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        flag = 0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            _, _, _, p, st = fast_trial(ft, V0[i] + cD * D[i], beta[i])
+            P[i] = p
+            flag |= st
+        slow[c] = flag
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    if slow.any():
+        for c in prange(nch):
+            if slow[c] != 0:
+                bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD,
+                                               S, sS, xi, sX, beta, theta, theta_r, theta_a, P)
+    return _first_bad(bad, code)
+
+
+@pjit
+def commit_fast(ft, tab, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P):
+    """:func:`commit` through the fast path ``ft``; returns the number of failures (0)."""
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    nbad = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            v = V0[i] + cD * D[i]
+            md, b, th, p, st = _trial_fast(ft, tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                           theta_r, theta_a)
+            if st != 0:
+                nbad[c] += 1
+            V0[i] = v
+            beta[i] = b
+            theta[i] = th
+            mode[i] = md
+            P[i] = p
+    return nbad.sum()
+
+
+@pjit
+def stiffness_fast(ft, model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b,
+                   nb, C, rel):
+    """:func:`stiffness` through the fast path ``ft``: (value, first failing bridge or -1, code)."""
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    sC = 1 if C.shape[0] > 1 else 0
+    nch, size = _nchunks(n)
+    part = np.zeros(nch)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        mx = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            v = V0[i]
+            dv = rel * v
+            s_ = S[i * sS]
+            x_ = xi[i * sX]
+            _, _, _, pp, st1 = _trial_fast(ft, tab, v + dv, s_, x_, beta[i], theta[i], theta_r,
+                                           theta_a)
+            _, _, _, pm, st2 = _trial_fast(ft, tab, v - dv, s_, x_, beta[i], theta[i], theta_r,
+                                           theta_a)
+            if st1 != 0 and st2 != 0:
+                bad[c] = i
+                code[c] = FAIL_TABLE
+                break
+            # centre from the same (fast) trial: P0 may come from the general path (initial
+            # state), and a table-error-sized offset divided by dv would inflate the bound
+            _, _, _, p0, st0 = _trial_fast(ft, tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            if st0 != 0:
+                p0 = P0[i]
+            up = abs(pp - p0) if st1 == 0 else 0.0
+            dn = abs(p0 - pm) if st2 == 0 else 0.0
+            k = max(up, dn) / dv
+            if model == 0:
+                a = bead_a[i]
+                b = bead_b[i]
+                k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+            if not np.isfinite(k):
+                bad[c] = i
+                code[c] = FAIL_NONFINITE
+                break
+            if k > mx:
+                mx = k
+        part[c] = mx
+    i, cd = _first_bad(bad, code)
+    return part.max(), i, cd

@@ -19,7 +19,7 @@ def _work_bytes(net, integrator):
 
 
 def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, theta_a_deg=32.0,
-          mean_volume=0.02, seed=1, backend="numba", threads=None) -> dict:
+          mean_volume=0.02, seed=1, backend="numba", threads=None, fast_path=True) -> dict:
     """Bridge-steps per second of one full flux evaluation on the L^3 lattice, and bytes per bridge.
 
     One flux evaluation = hysteresis trial of every bridge (table lookups and the
@@ -29,7 +29,8 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
     Returned keys: L, n_bridges, bridge_steps_per_s, seconds_per_evaluation,
     transport_only_bridge_steps_per_s (bead sums + stage update without the trial),
     bytes_per_bridge (state + network + integrator work arrays), state_bytes_per_bridge,
-    compile_s (first call, from the numba cache if warm), setup_s, threads.
+    compile_s (first call, from the numba cache if warm), setup_s, threads, fast_path (whether
+    the S = 0 fast trial of ``bridge.fastpath`` ran; ``fast_path=False`` forces the general path).
     """
     import numba
 
@@ -51,8 +52,13 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
         params = TransportParams(theta_r=math.radians(theta_r_deg), theta_a=math.radians(theta_a_deg))
         st = initial_state(net, table, params, mean_volume=mean_volume, seed=seed, backend=backend)
         setup_s = time.perf_counter() - t0
+        if backend == "numba":
+            from pendular.backends.numba_backend import NumbaBackend
+            backend = NumbaBackend(fast_path=fast_path)
+        t0 = time.perf_counter()
         pb = TransportProblem(net, table, params, backend=backend,
                               atol=1e-3 * params.rtol * float(np.mean(st.V)))
+        fast_build_s = time.perf_counter() - t0
         scheme = get_integrator(integrator)(pb)
         t0 = time.perf_counter()
         scheme.step(st, 1e-6)   # compiles (or loads) every kernel
@@ -70,7 +76,7 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
         for _ in range(int(repeats)):
             t1 = time.perf_counter()
             bad, _ = be.trial_pressures(table, net, st.V, D, 1.0, st.beta, st.theta,
-                                        params.theta_r, params.theta_a, P)
+                                        params.theta_r, params.theta_a, P, **pb._fast_kw)
             pb.flux_prepare(P)
             be.stage(0, net, P, pb.Sigma, 0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h)
             walls.append(time.perf_counter() - t1)
@@ -90,7 +96,8 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
                 "transport_only_bridge_steps_per_s": n / w_t,
                 "bytes_per_bridge": (st.nbytes() + net.nbytes() + _work_bytes(net, integrator)) / n,
                 "state_bytes_per_bridge": st.nbytes() / n,
-                "compile_s": compile_s, "setup_s": setup_s, "threads": int(numba.get_num_threads()),
+                "compile_s": compile_s, "setup_s": setup_s, "fast_path": pb.fast is not None,
+                "fast_build_s": fast_build_s, "threads": int(numba.get_num_threads()),
                 "fractions": {"advancing": float(np.mean(st.mode == 1)),
                               "pinned": float(np.mean(st.mode == 0)),
                               "receding": float(np.mean(st.mode == -1))}}

@@ -84,6 +84,11 @@ class TransportProblem:
         self.atol = atol
         self.Sigma = np.zeros(network.n_beads if self.model_id == 0 else 1)
         self.Pbar = 0.0
+        # per-run fast trial tables where the backend has them and the run is eligible
+        # (S = 0, xi = 1: set-up B); None = the general path (backends/numba_backend.py)
+        make_fast = getattr(self.backend, "fast_path", None)
+        self.fast = make_fast(tab, network, params) if make_fast is not None else None
+        self._fast_kw = {} if self.fast is None else {"fast": self.fast}
 
     # --- building blocks used by the schemes ---------------------------------------------
     def fail(self, st, index, code, when=""):
@@ -113,14 +118,15 @@ class TransportProblem:
         st.n_trials += 1
         p = self.params
         return self.backend.trial_pressures(self.tab, self.net, st.V, D, cD, st.beta, st.theta,
-                                            p.theta_r, p.theta_a, P)
+                                            p.theta_r, p.theta_a, P, **self._fast_kw)
 
     def spectral_bound(self, st):
         """rho >= spectral radius of dF/dV at the committed state (see module docstring)."""
         p = self.params
         st.n_trials += 2
         v, bad, code = self.backend.stiffness(self.model_id, self.tab, self.net, st.V, st.beta,
-                                              st.theta, p.theta_r, p.theta_a, st.P, p.fd_rel)
+                                              st.theta, p.theta_r, p.theta_a, st.P, p.fd_rel,
+                                              **self._fast_kw)
         if bad >= 0:
             self.fail(st, bad, code, " (stiffness bound)")
         return self.rho_factor * v
@@ -130,7 +136,7 @@ class TransportProblem:
         p = self.params
         st.n_trials += 1
         nbad = self.backend.commit(self.tab, self.net, st.V, D, cD, st.beta, st.theta, st.mode,
-                                   p.theta_r, p.theta_a, st.P)
+                                   p.theta_r, p.theta_a, st.P, **self._fast_kw)
         if nbad:  # cannot happen: the trial at the same volumes succeeded
             raise RuntimeError(f"{nbad} bridges failed at commit after a successful trial")
 
