@@ -39,9 +39,10 @@ def p_err(P, P_exact, V, S):
     return np.abs(P - P_exact) / np.maximum(np.abs(P_exact), 1.0 / T.pscale(V, S))
 
 
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-14: max P error ~9e-4 over the whole domain, "
-                   "from S near rupture at theta < 10 deg and the kink of S*(theta) at theta ~ 65-80 deg, "
-                   "V > 0.05 (see docs/DESIGN.md); the target holds on the sub-domain tested below")
+@pytest.mark.xfail(strict=False, reason="measured 2026-12-14 (format 6, 64x32x64, theta_stretch 0.18): max P error "
+                   "1.0e-3, 0.25 % of 2000 points above 1e-4: the kink of S*(V, theta) at theta ~ 65-80 deg, "
+                   "V > 0.05 (up to 1.0e-3, O(h) in x and theta), and q > 0.9 at theta < 10 deg (up to 3.3e-4, "
+                   "was 8.9e-4 on the uniform axis); see docs/DESIGN.md. The target holds on the sub-domain below")
 def test_stored_error_meets_target_everywhere(tab):
     assert tab.n_check >= 1000
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]

@@ -5,10 +5,16 @@ One table holds the sliding-contact-line manifold of the equal-sphere bridge
 consistently: P(V,S,theta), beta(V,S,theta) directly, and theta(V,S,beta),
 P~(V,S,beta) by inverting beta in theta.
 
-Axes (uniform):
+Axes (uniform in these coordinates; all maps analytic, so a lookup finds its cell in O(1)):
   x = ln V                  in [ln V_min, ln V_max]
   q = 1 - sqrt(1 - T/T*)    in [0, 1],   T = ln(1 + S/sqrt(V)),  T* = T(S*(V, theta))
-  theta                     in [theta_min, theta_max]   (radians)
+  phi(theta)                in [theta_min, theta_max]   (radians),
+      phi = theta_min + (theta_max - theta_min) (1 + (y + a y^3)/(1 + a))/2,
+      y = 2 (theta - theta_min)/(theta_max - theta_min) - 1,  a = ``theta_stretch``
+``phi`` puts the theta nodes closer together at both ends of the range (local
+density 1 + 3a times the middle's): near rupture the pressure varies fastest in
+theta at theta -> 0 (dP/dtheta ~ theta^0.8 at the fold) and near the end of the
+symmetric family at large theta. a = 0 is the uniform theta axis.
 ``q = 0`` is S = 0 exactly and ``q = 1`` the exact rupture gap S*. The square root
 removes the fold singularity at rupture (S* - S ~ (branch parameter)^2); the
 logarithm of S/sqrt(V) resolves the small-volume boundary layer S ~ sqrt(V)
@@ -98,12 +104,14 @@ _NEWTON_MAXIT = 100
 
 
 class BridgeTable(NamedTuple):
-    """Sliding-bridge manifold on a regular (x = ln V, q, theta) grid; numba-typable.
+    """Sliding-bridge manifold on a regular (x = ln V, q, phi(theta)) grid; numba-typable.
 
     Arrays are float64, C-contiguous: ``p``, ``b`` of shape (nx, nq, ntheta) hold
     p_hat = P sqrt(S^2 + 2V/pi) and c_hat (module docstring); ``s`` (nx, ntheta)
     holds S*/V^(1/3); ``p0``, ``b0`` (nx, ntheta) are the S = 0 planes (copies for
-    the fast path). The trailing floats are build metadata (see :func:`table_info`).
+    the fast path). ``ht`` is the node step in phi; ``tk`` = a of the theta map
+    (0: uniform theta). The other trailing floats are build
+    metadata (see :func:`table_info`).
     """
 
     x0: float
@@ -131,13 +139,13 @@ class BridgeTable(NamedTuple):
     err_Sstar_max: float
     err_Sstar_rms: float
     tk: float = 0.0
-    tks: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
 class TableSpec:
     """Grid of a bridge table. Volumes in R^3, angles in radians.
 
+    ``theta_stretch`` = a of the theta map (module docstring; 0 = uniform).
     ``check_theta_max`` bounds the theta range over which the interpolation error
     is measured (the documented accuracy domain); ``n_check`` random off-grid
     points (seeded by ``seed``) are compared with the exact solver.
@@ -146,11 +154,11 @@ class TableSpec:
     V_min: float = 1e-10
     V_max: float = 1.0
     nx: int = 64
-    nq: int = 24
+    nq: int = 32
     ntheta: int = 64
     theta_min: float = 0.0
     theta_max: float = math.radians(85.0)
-    theta_stretch: float = 1.0
+    theta_stretch: float = 0.18
     check_theta_max: float = math.radians(80.0)
     n_check: int = 2000
     seed: int = 20261214
@@ -161,8 +169,8 @@ class TableSpec:
         for name in ("nx", "nq", "ntheta"):
             if int(getattr(self, name)) < 4:
                 raise DomainError(f"TableSpec {name} = {getattr(self, name)!r} is outside the allowed range [4, inf)")
-        if not (0.0 <= self.theta_stretch <= 5.0):
-            raise DomainError(f"TableSpec theta_stretch = {self.theta_stretch!r} is outside the allowed range [0, 5]")
+        if not (0.0 <= self.theta_stretch <= 10.0):
+            raise DomainError(f"TableSpec theta_stretch = {self.theta_stretch!r} is outside the allowed range [0, 10]")
         if not (self.theta_min < self.theta_max):
             raise DomainError(f"TableSpec theta_min = {self.theta_min!r} must be < theta_max = {self.theta_max!r}")
 
@@ -271,16 +279,17 @@ def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
 def _tmap(tab, theta):
     """Mapped theta coordinate phi(theta) [rad] (nodes uniform in phi) and dphi/dtheta.
 
-    phi = t0 + (t_max - t0) (1 + sinh(k y)/sinh(k))/2, y = 2 (theta - t0)/(t_max - t0) - 1:
-    nodes are denser near both ends of the range by cosh(k) relative to the middle
+    phi = t0 + (t_max - t0) (1 + (y + a y^3)/(1 + a))/2, y = 2 (theta - t0)/(t_max - t0) - 1:
+    nodes are denser near both ends of the range by 1 + 3a relative to the middle
     (the fold pressure at small theta and the end of the symmetric family at large
-    theta vary fastest). k = 0 (``tab.tk``) is the uniform axis phi = theta.
+    theta vary fastest). a = 0 (``tab.tk``) is the uniform axis phi = theta. A
+    polynomial, not a transcendental map: the S = 0 loops stay vectorisable
+    (an exp here cost 40 % of their throughput).
     """
-    if tab.tk == 0.0:
-        return theta, 1.0
     w = tab.t_max - tab.t0
-    a = tab.tk * (2.0 * (theta - tab.t0) / w - 1.0)
-    return tab.t0 + 0.5 * w * (1.0 + math.sinh(a) / tab.tks), tab.tk * math.cosh(a) / tab.tks
+    y = 2.0 * (theta - tab.t0) / w - 1.0
+    c = 1.0 / (1.0 + tab.tk)
+    return tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y * y * y) * c), (1.0 + 3.0 * tab.tk * y * y) * c
 
 
 @jit
@@ -704,19 +713,26 @@ def rupture_lookup_many(tab, V, theta):
 def tmap_np(tab, theta):
     """NumPy twin of the mapped theta coordinate phi(theta) [rad] (see ``_tmap``)."""
     theta = np.asarray(theta, dtype=np.float64)
-    if tab.tk == 0.0:
-        return theta
     w = tab.t_max - tab.t0
-    return tab.t0 + 0.5 * w * (1.0 + np.sinh(tab.tk * (2.0 * (theta - tab.t0) / w - 1.0)) / tab.tks)
+    y = 2.0 * (theta - tab.t0) / w - 1.0
+    return tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y ** 3) / (1.0 + tab.tk))
 
 
-def theta_of_phi(phi, theta_min, theta_max, k):
-    """Inverse of the theta mapping: theta [rad] at mapped coordinate(s) ``phi`` (k = 0: identity)."""
+def theta_of_phi(phi, theta_min, theta_max, a):
+    """Inverse of the theta map: theta [rad] at mapped coordinate(s) ``phi`` (a = 0: identity).
+
+    Solves the monotone cubic y + a y^3 = (1 + a) z by Newton from y = z (build time only).
+    """
     phi = np.asarray(phi, dtype=np.float64)
-    if k == 0.0:
-        return phi
     w = theta_max - theta_min
-    return theta_min + 0.5 * w * (1.0 + np.arcsinh(np.sinh(k) * (2.0 * (phi - theta_min) / w - 1.0)) / k)
+    z = 2.0 * (phi - theta_min) / w - 1.0
+    y = z.copy()
+    for _ in range(60):
+        dy = (y + a * y ** 3 - (1.0 + a) * z) / (1.0 + 3.0 * a * y * y)
+        y = y - dy
+        if np.all(np.abs(dy) < 1e-16):
+            break
+    return theta_min + 0.5 * w * (1.0 + y)
 
 
 def _gather2(a, ix, wx, it, wt):
@@ -961,7 +977,7 @@ def _axes(spec: TableSpec):
     q = np.linspace(0.0, 1.0, spec.nq)
     t = theta_of_phi(np.linspace(spec.theta_min, spec.theta_max, spec.ntheta), spec.theta_min, spec.theta_max,
                      spec.theta_stretch)
-    t[0], t[-1] = spec.theta_min, spec.theta_max  # exact edges (asinh(sinh k)/k rounds)
+    t[0], t[-1] = spec.theta_min, spec.theta_max  # exact edges (no round-off of the inversion)
     return x, q, t
 
 
@@ -1082,7 +1098,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     fields = dict(
         x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]),
         ht=float((spec.theta_max - spec.theta_min) / (spec.ntheta - 1)),
-        tk=float(spec.theta_stretch), tks=float(math.sinh(spec.theta_stretch)),
+        tk=float(spec.theta_stretch),
         x_max=float(x[-1]), t_max=float(t[-1]),
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
         s=np.ascontiguousarray(s, dtype=np.float64),

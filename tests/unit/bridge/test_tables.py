@@ -53,7 +53,7 @@ def fake_rupture(V, theta):
 
 
 FAKE = T.SolverFns(fake_sliding, fake_rupture, "fake-1")
-# the default stretched theta axis (theta_stretch = 1); 16 theta nodes keep the
+# the default stretched theta axis; 16 theta nodes keep the
 # stand-in's interpolation error well below the V^(1/4) corrections checked below
 SPEC = T.TableSpec(V_min=1e-10, V_max=0.3, nx=40, nq=12, ntheta=16, n_check=400)
 
@@ -333,7 +333,7 @@ def test_s0_fast_path_matches_general_path(tab):
     np.testing.assert_allclose(P3, P2, rtol=1e-14)
 
 
-@pytest.mark.parametrize("k", [0.0, 1.0, 2.5])
+@pytest.mark.parametrize("k", [0.0, 0.18, 2.5])
 def test_theta_mapping_inverse_and_slope(k):
     # phi(theta) maps the theta nodes onto a uniform grid; its inverse and slope are closed forms
     spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k)
@@ -351,9 +351,9 @@ def test_theta_mapping_inverse_and_slope(k):
         assert ph == pytest.approx(float(T.tmap_np(tab, x)), abs=1e-15)
         fd = (T.tmap_np(tab, x + h) - T.tmap_np(tab, x - h)) / (2 * h)
         assert slope == pytest.approx(float(fd), rel=1e-8)
-    # nodes are denser at both ends than in the middle (local density ratio cosh(k))
+    # nodes are denser at both ends than in the middle (local density ratio 1 + 3a)
     mid = 0.5 * (spec.theta_min + spec.theta_max)
-    assert T._tmap(tab, spec.theta_min)[1] / T._tmap(tab, mid)[1] == pytest.approx(math.cosh(k), rel=1e-12)
+    assert T._tmap(tab, spec.theta_min)[1] / T._tmap(tab, mid)[1] == pytest.approx(1 + 3 * k, rel=1e-12)
     assert T._tmap(tab, spec.theta_max)[1] == pytest.approx(T._tmap(tab, spec.theta_min)[1], rel=1e-12)
     d = np.diff(t)
     if k > 0:
