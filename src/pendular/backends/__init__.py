@@ -4,6 +4,10 @@ A backend is an object with the methods ``trial_pressures, commit, bead_sums,
 total, rhs, stage, stiffness, rkc_error_sq`` (see :class:`NumpyBackend`, the
 reference). Integrators only talk to a backend, so a GPU backend is one more
 class here; the physics (hysteresis kernel, tables) is shared.
+
+Optional: ``fast_path(tab, net, params)`` returning per-run trial tables (or None); a
+backend that has it receives them as ``fast=`` in ``trial_pressures, commit, stiffness``
+(the numba backend: :mod:`pendular.bridge.fastpath`, for S = 0, xi = 1 runs).
 """
 
 from pendular.errors import ConfigError

@@ -106,9 +106,12 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
 
 
 def time_to_solution(L=50, *, integrator="rkc", t_end=1.0, table=None, theta_r_deg=7.0,
-                     theta_a_deg=32.0, mean_volume=0.02, seed=1, wall_limit=None, **params) -> dict:
+                     theta_a_deg=32.0, mean_volume=0.02, seed=1, wall_limit=None, fast_path=True,
+                     **params) -> dict:
     """Wall time of set-up B from t = 0 to t_end; with ``wall_limit`` [s] the run stops early
-    and the total is extrapolated from the fraction of log-time covered (marked ``extrapolated``)."""
+    and the total is extrapolated from the fraction of log-time covered (marked ``extrapolated``).
+    ``fast_path=False`` runs the general trial path (the reference)."""
+    from pendular.backends.numba_backend import NumbaBackend
     from pendular.network import cubic_lattice
     from pendular.transport.simulate import simulate
     from pendular.transport.state import TransportParams, initial_state
@@ -133,15 +136,16 @@ def time_to_solution(L=50, *, integrator="rkc", t_end=1.0, table=None, theta_r_d
 
     try:
         r = simulate(net, st, p, table=table, integrator=integrator, t_end=t_end, output_times=grid,
-                     progress=False, observers=[obs])
-        return {"L": L, "integrator": integrator, "wall_s": r.stats["wall_s"], "extrapolated": False,
+                     progress=False, observers=[obs], backend=NumbaBackend(fast_path=fast_path))
+        return {"L": L, "integrator": integrator, "fast_path": fast_path, "wall_s": r.stats["wall_s"],
+                "extrapolated": False,
                 "rhs_evaluations": r.stats["rhs_evaluations"], "n_steps": r.stats["n_steps"],
                 "bridge_steps_per_s": r.stats["bridge_steps_per_s"]}
     except _Stop:
         # late steps are limited by the (nearly constant) stiffness bound: extrapolate linearly in t
         w_step = done["wall"] / max(st.n_steps, 1)
         rest = (t_end - done["t"]) / st.h if st.h > 0 else math.inf
-        return {"L": L, "integrator": integrator, "t_reached": done["t"], "wall_s_partial": done["wall"],
+        return {"L": L, "integrator": integrator, "fast_path": fast_path, "t_reached": done["t"], "wall_s_partial": done["wall"],
                 "rhs_evaluations_partial": st.n_rhs, "n_steps_partial": st.n_steps, "h_last": st.h,
                 "extrapolated": True, "wall_s": done["wall"] + rest * w_step,
                 "n_steps": st.n_steps + rest}
