@@ -81,11 +81,11 @@ class BedCheck:
         return {k: (float(v) if isinstance(v, float) else int(v)) for k, v in self.__dict__.items()}
 
 
-def _exact_gap(table, V: np.ndarray, xi: np.ndarray, theta: float) -> np.ndarray:
-    """Exact Derjaguin-scaled rupture gap xi S0*(V/xi^3, theta) [R0], (m,)."""
+def _exact_gap(table, V: np.ndarray, xi: np.ndarray, theta) -> np.ndarray:
+    """Exact Derjaguin-scaled rupture gap xi S0*(V/xi^3, theta) [R0], (m,); theta scalar or (m,) [rad]."""
     from pendular.bridge.tables import rupture_gap
 
-    return xi * rupture_gap(table, V / xi ** 3, np.full(V.shape, float(theta)))
+    return xi * rupture_gap(table, V / xi ** 3, np.broadcast_to(np.asarray(theta, float), V.shape).copy())
 
 
 def check_bed(bed, table, theta: float) -> BedCheck:
@@ -292,6 +292,10 @@ def run_bed(bed, *, theta_r: float, theta_a: float, t_end: float, model: str = "
     return ds
 
 
+#: Bridges with S / S*(V, theta) above this rupture together with the one the engine stopped at.
+FOLD_RATIO = 0.999
+
+
 class _Recorder:
     """Observables on the output grid over the *original* bridges (ruptured ones count V = 0 in bins)."""
 
@@ -349,9 +353,11 @@ def _run_with_ruptures(bed, table, params, *, model, integrator, t_end, grid, pt
                        n_initial_bins, conductance, total, progress, backend, threads):
     """Integrate in segments; a bridge that drains beyond its exact rupture gap ruptures (agitation rule).
 
-    The engine stops (IntegrationError, "left the bridge table") at the last
-    good state before a bridge would leave the table. If that bridge is at its
-    rupture gap (S >= 0.98 S*(V, theta)) it ruptures physically: its liquid
+    The engine stops with an IntegrationError at the last good state before a
+    bridge would leave the table ("left the bridge table", naming it, or "step
+    size underflow" as the steps shrink toward the bridge's rupture fold, where
+    dP/dV diverges; then the bridge with the largest S/S* is taken). If that
+    bridge is at its rupture gap (S >= 0.98 S*(V, theta)) it ruptures physically: its liquid
     goes to the bridges on its two beads, the network is rebuilt without it and
     the run goes on from that time. Anything else is a RunFailed.
     Returns (observables, final network, final state, film volume, stats).
@@ -382,21 +388,30 @@ def _run_with_ruptures(bed, table, params, *, model, integrator, t_end, grid, pt
         except IntegrationError as exc:
             wall += _time.perf_counter() - w0
             good = exc.state
-            q = int(exc.index)
-            if good is None or q < 0 or "table" not in str(exc.reason):
-                raise RunFailed(f"set-up A run stopped at t = {exc.t:.6g} T0, bridge {q}: {exc.reason}") from None
-            s_ex = float(_exact_gap(table, good.V[q:q + 1], xi[ids[q]:ids[q] + 1], float(good.theta[q]))[0])
-            if not S[ids[q]] >= 0.98 * s_ex:
+            if good is None:
+                raise RunFailed(f"set-up A run stopped at t = {exc.t:.6g} T0: {exc.reason}") from None
+            # the engine names the bridge (left the table) or not (step size underflow while a bridge
+            # approaches its rupture fold): rupture the bridge closest to its exact rupture gap
+            Sk, xk = S[ids], xi[ids]
+            ratio = Sk / _exact_gap(table, good.V, xk, good.theta)
+            q = int(exc.index) if exc.index >= 0 else int(np.argmax(ratio))
+            if not ratio[q] >= 0.98:
                 raise RunFailed(f"set-up A run stopped at t = {exc.t:.6g} T0, bridge {ids[q]} (V = "
-                                f"{good.V[q]:.4g}, S = {S[ids[q]]:.4g}, S* = {s_ex:.4g}): {exc.reason}") from None
+                                f"{good.V[q]:.4g}, S = {Sk[q]:.4g}, S/S* = {ratio[q]:.4g}): {exc.reason}") from None
             n_rhs += good.n_rhs
             n_steps += good.n_steps
             n_rej += good.n_rejected
-            ruptured.append(int(ids[q]))
+            # bridges within 0.1 % of their rupture gap rupture with it: at the fold dP/dV diverges and
+            # the adaptive steps would crawl toward each of them in turn (they rupture within round-off time)
+            qs = [q] + [int(k) for k in np.flatnonzero(ratio >= FOLD_RATIO) if k != q]
             keep = np.ones(ids.size, bool)
             Vn = good.V.copy()
-            cur_film = film
-            got = _rupture_one(bi[ids], bj[ids], Vn, keep, cur_film, q)
+            got = []
+            for k in qs:
+                ruptured.append(int(ids[k]))
+                got.append(_rupture_one(bi[ids], bj[ids], Vn, keep, film, k))
+            got = np.unique(np.concatenate(got)) if got else np.zeros(0, np.int64)
+            got = got[keep[got]]
             beta, theta, mode, P = good.beta.copy(), good.theta.copy(), good.mode.copy(), good.P.copy()
             for r in got:  # the receivers' contact lines respond to the jump in V (return mapping)
                 m, b, th, p, status = trial_state(table, Vn[r], S[ids[r]], xi[ids[r]], beta[r], theta[r],
