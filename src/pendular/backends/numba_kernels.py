@@ -263,7 +263,10 @@ def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, 
             x_ = xi[i * sX]
             _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
             _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            if st1 != 0 and st2 != 0:
+            # One-sided only at the V_max edge of the table; a neighbour volume beyond
+            # the rupture gap means the bridge is at its rupture point: report it
+            # (with its index) so the caller can rupture it instead of shrinking steps.
+            if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
                 bad[c] = i
                 code[c] = FAIL_TABLE
                 break
@@ -440,7 +443,10 @@ def stiffness_fast(ft, model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0,
                                            theta_a)
             _, _, _, pm, st2 = _trial_fast(ft, tab, v - dv, s_, x_, beta[i], theta[i], theta_r,
                                            theta_a)
-            if st1 != 0 and st2 != 0:
+            # One-sided only at the V_max edge of the table; a neighbour volume beyond
+            # the rupture gap means the bridge is at its rupture point: report it
+            # (with its index) so the caller can rupture it instead of shrinking steps.
+            if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
                 bad[c] = i
                 code[c] = FAIL_TABLE
                 break

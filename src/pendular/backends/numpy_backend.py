@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pendular.backends import numba_kernels as _k
+from pendular.bridge import tables as _t
 from pendular.hysteresis import trial_state as _reference_trial_state
 from pendular.backends.numba_kernels import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 
@@ -95,7 +96,9 @@ class NumpyBackend:
         dv = rel * V0
         up = self._trial_all(tab, net, V0 + dv, beta, theta, theta_r, theta_a)
         dn = self._trial_all(tab, net, V0 - dv, beta, theta, theta_r, theta_a)
-        bad = (up[:, 4] != 0) & (dn[:, 4] != 0)
+        # one-sided only at the V_max edge; a neighbour beyond rupture is a bridge at its rupture point
+        rupt = (up[:, 4] == _t.STATUS_RUPTURED) | (dn[:, 4] == _t.STATUS_RUPTURED)
+        bad = ((up[:, 4] != 0) & (dn[:, 4] != 0)) | rupt
         if bad.any():
             return 0.0, int(np.flatnonzero(bad)[0]), FAIL_TABLE
         ku = np.where(up[:, 4] == 0, np.abs(up[:, 3] - P0), 0.0)
