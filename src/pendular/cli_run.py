@@ -93,10 +93,12 @@ def _base_config(target: str | None):
 @click.option("--checkpoint", type=click.Path(dir_okay=False), default=None, help="Checkpoint file written during the run.")
 @click.option("--checkpoint-every", type=float, default=None, help="Wall-clock seconds between checkpoints [default 300].")
 @click.option("--restart", type=click.Path(dir_okay=False), default=None, help="Continue the run saved in this checkpoint.")
+@click.option("--bed", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="Run on a bed prepared by `pendular prepare` (set-up A) instead of the lattice.")
 @click.option("--save-state/--no-save-state", default=None, help="Store the final per-bridge state in the results.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary + series) on stdout.")
 @_user_errors
-def run(target, figures, restart, as_json, **options) -> None:
+def run(target, figures, restart, bed, as_json, **options) -> None:
     """Run the network (or mean-field) model of set-up B.
 
     TARGET is a TOML configuration file or ``setup-b`` (the built-in set-up B
@@ -109,8 +111,13 @@ def run(target, figures, restart, as_json, **options) -> None:
       pendular run run.toml --json
       pendular run run.toml --checkpoint run.ckpt.npz --checkpoint-every 600
       pendular run --restart run.ckpt.npz
+      pendular run --bed bed.nc --theta-r 7 --theta-a 32 --t-end 1 --out bedrun.nc
     """
     from pendular import setups
+
+    if bed is not None:
+        _run_bed(target, restart, bed, figures, as_json, options)
+        return
     from pendular.config import check_output_writable, config_from_toml, replace_options
 
     names = setups.integrator_names()
@@ -137,6 +144,43 @@ def run(target, figures, restart, as_json, **options) -> None:
         for p in plot_standard([ds], figures):
             _info(f"wrote {p}")
     summary = setups.summary(ds)
+    if as_json:
+        _echo_json(summary)
+    else:
+        click.echo(_human(summary))
+
+
+def _run_bed(target, restart, bed, figures, as_json, options) -> None:
+    """``pendular run --bed``: the network model on a prepared (set-up A) bed."""
+    from pendular import setups
+    from pendular.setup_a import run_bed_file
+
+    if target is not None or restart is not None:
+        raise click.BadParameter("--bed runs on the prepared bed alone: give no CONFIG/setup-b and no --restart",
+                                 param_hint="--bed")
+    lattice_only = ("L", "mean_volume", "seed", "checkpoint", "checkpoint_every")
+    given = [k for k in lattice_only if options.get(k) is not None]
+    if given:
+        raise click.BadParameter(f"option(s) {', '.join('--' + k.replace('_', '-') for k in given)} "
+                                 "apply to the lattice set-up, not to --bed", param_hint="--bed")
+    keys = {"model": "model", "integrator": "integrator", "rtol": "rtol", "n_times": "n_times",
+            "backend": "backend", "threads": "threads", "save_state": "save_state",
+            "conductance": "conductance"}
+    kw = {dst: options[src] for src, dst in keys.items() if options.get(src) is not None}
+    kw["progress"] = bool(options.get("progress")) if options.get("progress") is not None else True
+    out = options.get("out") or "run.nc"
+    theta_r = 7.0 if options.get("theta_r") is None else options["theta_r"]
+    theta_a = 32.0 if options.get("theta_a") is None else options["theta_a"]
+    t_end = 1.0 if options.get("t_end") is None else options["t_end"]
+    if figures is not None:
+        Path(figures).mkdir(parents=True, exist_ok=True)
+    ds = run_bed_file(bed, out, theta_r_deg=theta_r, theta_a_deg=theta_a, t_end=t_end, **kw)
+    if figures is not None:
+        from pendular.analysis.plots import plot_standard
+
+        for p in plot_standard([ds], figures):
+            _info(f"wrote {p}")
+    summary = setups.summary(ds) | {"out": out}
     if as_json:
         _echo_json(summary)
     else:
