@@ -14,7 +14,7 @@ def register(group: click.Group) -> None:
     group.add_command(cycle)
 
 
-from pendular.cli import InputError, echo_json, user_errors  # noqa: E402  (cli imports us last)
+from pendular.cli_common import InputError, echo_json, user_errors
 
 
 @click.command()
@@ -35,7 +35,7 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     Give --theta (sliding contact line) or --beta (pinned contact line).
     Unequal radii use the Derjaguin scaling with xi = 2 r1 r2 / (r1 + r2).
     """
-    from pendular.bridge import scaling, solver
+    from pendular.bridge import scaling
 
     if (theta is None) == (beta is None):
         raise InputError("give exactly one of --theta (sliding) or --beta (pinned), in degrees")

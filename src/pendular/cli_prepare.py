@@ -8,12 +8,11 @@ stdout; the progress bar (simulated time) goes to stderr.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import asdict
 
 import click
 
-from pendular.errors import PendularError
+from pendular.cli_common import echo_json, user_errors
 
 __all__ = ["register", "prepare_cmd"]
 
@@ -37,17 +36,7 @@ _OPTIONS = {
 }
 
 
-def _user_errors(fn):
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except (PendularError, ValueError) as exc:
-            from pendular.cli import InputError
-
-            raise InputError(str(exc)) from None
-
-    return wrapper
+_user_errors = user_errors
 
 
 def _with_options(fn):
@@ -91,8 +80,6 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
         click.echo(f"warning: the bed did not settle within max_settle_s = {cfg.max_settle_s} s "
                    f"(kinetic energy above settle_ke = {cfg.settle_ke:g})", err=True)
     if as_json:
-        from pendular.cli import echo_json
-
         echo_json({**summary, "out": str(out)})
     else:
         click.echo(f"wrote {out}: {summary['n_beads']} beads, {summary['n_bridges']} bridges, "

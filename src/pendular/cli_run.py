@@ -7,7 +7,6 @@ nothing else; progress and the D_e / tau_e line go to stderr.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 from pathlib import Path
@@ -15,39 +14,15 @@ from typing import Any
 
 import click
 
-from pendular.errors import PendularError
+from pendular.cli_common import echo_json, user_errors
 
 __all__ = ["register", "run", "sweep", "plot", "bench"]
 
 DEFAULT_DTHETA = "0,4,8,15,25"
 
 
-def _user_errors(fn):
-    """Bad input -> one ``Error: ...`` line on stderr, exit status 2, no traceback."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except (PendularError, ValueError) as exc:
-            exc_cls = _input_error_class()
-            raise exc_cls(str(exc)) from None
-
-    return wrapper
-
-
-def _input_error_class() -> type[click.ClickException]:
-    # The lead's CLI defines the project-wide error type; imported late because
-    # cli.py imports this module while it registers the commands.
-    from pendular.cli import InputError
-
-    return InputError
-
-
-def _echo_json(obj: dict[str, Any]) -> None:
-    from pendular.cli import echo_json
-
-    echo_json(obj)
+_user_errors = user_errors
+_echo_json = echo_json
 
 
 def _info(msg: str) -> None:
