@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from pendular.backends import numba_kernels as _k
 from pendular.bridge import tables as _t
 from pendular.hysteresis import trial_state as _reference_trial_state
 from pendular.backends.numba_kernels import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME

@@ -37,7 +37,6 @@ def random_deposit(r: np.ndarray, lx: float, ly: float, rng: np.random.Generator
     # a coarse grid of placed beads keeps each overlap test local
     cs = 2 * rmax
     ncx, ncy = max(1, int(lx // cs)), max(1, int(ly // cs))
-    ncz = int(height // cs) + 1
     grid: dict[tuple[int, int, int], list[int]] = {}
     for a in order:
         ra = r[a]
