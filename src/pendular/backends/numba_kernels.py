@@ -33,44 +33,10 @@ FAIL_NONFINITE = 3
 _NCHUNK = 64
 
 
-@jit
-def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
-    """Return mapping of :func:`pendular.hysteresis.trial_state`, bracketed first (same results).
-
-    The reference inverts beta(V, S, theta) = beta_old by Newton and then slides if
-    the root leaves [theta_r, theta_a]; an advancing bridge's root lies above
-    theta_a, so the Newton walks far out for every growing advancing bridge. Since
-    beta decreases with theta at fixed V, S (the property the inversion relies on),
-    theta(V, beta_old) >= theta_a  <=>  beta(V, S, theta_a) >= beta_old, which one
-    sliding lookup decides and which also gives the advancing state; likewise at
-    theta_r. Newton runs only for pinned bridges, inside [theta_r, theta_a]
-    (its result is kept in that interval against the 1e-13 rad Newton tolerance).
-    Any non-zero lookup status falls back to the reference, so edge cases
-    (rupture, table edges) behave identically. Same signature and returns:
-    (mode, beta, theta, P, status).
-    """
-    inv = 1.0 / xi
-    V0 = V * inv * inv * inv
-    S0 = S * inv
-    Pa, ba, st = _t.sliding_lookup(tab, V0, S0, theta_a)
-    if st != 0:
-        return reference_trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a)
-    if ba >= beta_old:
-        return 1, ba, theta_a, Pa * inv, 0
-    if theta_r < theta_a:
-        Pr, br, st = _t.sliding_lookup(tab, V0, S0, theta_r)
-        if st != 0:
-            return reference_trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a)
-    else:
-        Pr, br = Pa, ba
-    if br <= beta_old:
-        return -1, br, theta_r, Pr * inv, 0
-    guess = min(max(theta_old, theta_r), theta_a)
-    th, Pp, st = _t.pinned_lookup(tab, V0, S0, beta_old, guess)
-    if st != 0:
-        return reference_trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a)
-    th = min(max(th, theta_r), theta_a)
-    return 0, beta_old, th, Pp * inv, 0
+# The per-bridge return mapping is pendular.hysteresis.trial_state itself (bracketed:
+# one sliding lookup decides advancing, Newton only for pinned bridges); the kernels
+# below inline it, so there is one implementation of the hysteresis rule.
+trial_state = reference_trial_state
 
 
 @jit
