@@ -38,7 +38,6 @@ def test_setup_a_pdfs(script, tmp_path):
     assert figs and all(f.stat().st_size > 20000 for f in figs)
 
 
-@pytest.mark.slow
 def test_setup_a_rpol(script, tmp_path):
     out = tmp_path / "rpol"
     res = script("setup_a_rpol", "run").main(SMALL + ["--t-end", "0.2", "--r-pol", "0.5,1.0",
