@@ -40,6 +40,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from pendular.bridge._interp import weights as _w  # cubic Lagrange weights, one definition
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.errors import DomainError, check_range
@@ -169,15 +170,6 @@ def _locate(x, inv_h, n):
     if s > n - 4:
         s = n - 4
     return s, t - s
-
-
-@_inline
-def _w(t):
-    a = t
-    b = t - 1.0
-    c = t - 2.0
-    d = t - 3.0
-    return -b * c * d / 6.0, a * c * d / 2.0, -a * b * d / 2.0, a * b * c / 6.0
 
 
 @_inline
