@@ -39,10 +39,12 @@ def p_err(P, P_exact, V, S):
     return np.abs(P - P_exact) / np.maximum(np.abs(P_exact), 1.0 / T.pscale(V, S))
 
 
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-14 (format 6, 64x32x64, theta_stretch 0.18): max P error "
-                   "1.0e-3, 0.25 % of 2000 points above 1e-4: the kink of S*(V, theta) at theta ~ 65-80 deg, "
-                   "V > 0.05 (up to 1.0e-3, O(h) in x and theta), and q > 0.9 at theta < 10 deg (up to 3.3e-4, "
-                   "was 8.9e-4 on the uniform axis); see docs/DESIGN.md. The target holds on the sub-domain below")
+@pytest.mark.xfail(strict=False, reason="measured 2026-12-15 (format 7, 64x32x64, theta_stretch 0.3, theta_quad 0.5): "
+                   "max P error 6.7e-4, rms 2.1e-5, 0.2 % of 2000 points above 1e-4. Left: the kink of S*(V, theta) at "
+                   "theta ~ 65-80 deg, V > 0.05 (up to 6.7e-4 here, 4.8e-3 at other seeds; O(h), S* itself is not "
+                   "smooth there), and within ~1e-3 of S* anywhere (2.5e-4 at q = 0.996, theta = 4 deg): a relative "
+                   "error d of the interpolated S* gives a P error ~ sqrt(d) at the fold (2.4e-6 in S* -> 2.5e-4 in P). "
+                   "The theta < 10 deg error at q > 0.9 away from that is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
 def test_stored_error_meets_target_everywhere(tab):
     assert tab.n_check >= 1000
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]
@@ -58,8 +60,11 @@ def test_fresh_points_within_target(tab, fresh):
     P, beta = T.sliding(tab, V, S, th)
     sstar = fresh["Sstar"]
     q = np.where(S > 0, 1 - np.sqrt(np.clip(1 - np.log1p(S / np.sqrt(V)) / np.log1p(sstar / np.sqrt(V)), 0, 1)), 0)
-    inner = (q <= 0.9) & (th <= math.radians(65))  # the documented sub-domain of the 1e-4 target
-    assert inner.mean() > 0.6
+    # the documented sub-domain of the 1e-4 target: all theta (the quadratic theta map resolves
+    # theta -> 0), away from the fold and outside the corner where S*(V, theta) has its kink
+    corner = (th > math.radians(65)) & (V > 0.05)
+    inner = (q <= 0.9) & ~corner
+    assert inner.mean() > 0.75 and (inner & (th < math.radians(10))).any()
     assert p_err(P, fresh["P"], V, S)[inner].max() < P_TARGET
     # the build measured beta on other points; fresh points must not be far worse
     assert np.max(np.abs(beta / fresh["beta"] - 1)) < 2 * tab.err_beta_max

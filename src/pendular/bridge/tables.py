@@ -70,7 +70,7 @@ from pendular._jit import jit, pjit
 from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-6"
+TABLE_FORMAT = "pendular-bridge-table-7"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -139,6 +139,7 @@ class BridgeTable(NamedTuple):
     err_Sstar_max: float
     err_Sstar_rms: float
     tk: float = 0.0
+    tm: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,7 +159,8 @@ class TableSpec:
     ntheta: int = 64
     theta_min: float = 0.0
     theta_max: float = math.radians(85.0)
-    theta_stretch: float = 0.18
+    theta_stretch: float = 0.3
+    theta_quad: float = 0.5
     check_theta_max: float = math.radians(80.0)
     n_check: int = 2000
     seed: int = 20261214
@@ -171,6 +173,8 @@ class TableSpec:
                 raise DomainError(f"TableSpec {name} = {getattr(self, name)!r} is outside the allowed range [4, inf)")
         if not (0.0 <= self.theta_stretch <= 10.0):
             raise DomainError(f"TableSpec theta_stretch = {self.theta_stretch!r} is outside the allowed range [0, 10]")
+        if not (0.0 <= self.theta_quad < 1.0):
+            raise DomainError(f"TableSpec theta_quad = {self.theta_quad!r} is outside the allowed range [0, 1)")
         if not (self.theta_min < self.theta_max):
             raise DomainError(f"TableSpec theta_min = {self.theta_min!r} must be < theta_max = {self.theta_max!r}")
 
@@ -279,17 +283,28 @@ def _sum3(a, ix, wx, dwx, iq, wq, dwq, it, wt, dwt):
 def _tmap(tab, theta):
     """Mapped theta coordinate phi(theta) [rad] (nodes uniform in phi) and dphi/dtheta.
 
-    phi = t0 + (t_max - t0) (1 + (y + a y^3)/(1 + a))/2, y = 2 (theta - t0)/(t_max - t0) - 1:
-    nodes are denser near both ends of the range by 1 + 3a relative to the middle
-    (the fold pressure at small theta and the end of the symmetric family at large
-    theta vary fastest). a = 0 (``tab.tk``) is the uniform axis phi = theta. A
-    polynomial, not a transcendental map: the S = 0 loops stay vectorisable
-    (an exp here cost 40 % of their throughput).
+    t = (theta - t0)/W = (1 - m) v + m v^2 (W = t_max - t0, m = ``tab.tm``), solved for
+    v in closed form, then phi = t0 + W (1 + (y + a y^3)/(1 + a))/2, y = 2 v - 1
+    (a = ``tab.tk``). theta is a polynomial (entire) function of phi, so a function
+    smooth in theta stays as smooth in phi. The quadratic makes the nodes 1/(1 - m)
+    times denser at theta = t0 than at 1/(1 + m) at t_max: close to rupture P(theta)
+    has structure on a scale of a few degrees above theta = 0 (a singularity at
+    theta < 0, a few degrees away). The cubic puts the nodes closer together at both
+    ends by 1 + 3a relative to the middle (the end of the symmetric family at large
+    theta varies fastest). a = m = 0 is the uniform axis phi = theta. Only a square
+    root and polynomials, no transcendental function: the S = 0 loops stay
+    vectorisable (an exp here cost 40 % of their throughput).
     """
     w = tab.t_max - tab.t0
-    y = 2.0 * (theta - tab.t0) / w - 1.0
+    t = (theta - tab.t0) / w
+    m = tab.tm
+    r = 1.0 - m
+    d = math.sqrt(r * r + 4.0 * m * t)
+    v = 2.0 * t / (r + d)        # root of m v^2 + r v - t = 0 without cancellation
+    y = 2.0 * v - 1.0
     c = 1.0 / (1.0 + tab.tk)
-    return tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y * y * y) * c), (1.0 + 3.0 * tab.tk * y * y) * c
+    return (tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y * y * y) * c),
+            (1.0 + 3.0 * tab.tk * y * y) * c / d)
 
 
 @jit
@@ -714,14 +729,18 @@ def tmap_np(tab, theta):
     """NumPy twin of the mapped theta coordinate phi(theta) [rad] (see ``_tmap``)."""
     theta = np.asarray(theta, dtype=np.float64)
     w = tab.t_max - tab.t0
-    y = 2.0 * (theta - tab.t0) / w - 1.0
+    t = (theta - tab.t0) / w
+    r = 1.0 - tab.tm
+    v = 2.0 * t / (r + np.sqrt(r * r + 4.0 * tab.tm * t))
+    y = 2.0 * v - 1.0
     return tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y ** 3) / (1.0 + tab.tk))
 
 
-def theta_of_phi(phi, theta_min, theta_max, a):
-    """Inverse of the theta map: theta [rad] at mapped coordinate(s) ``phi`` (a = 0: identity).
+def theta_of_phi(phi, theta_min, theta_max, a, m=0.0):
+    """Inverse of the theta map: theta [rad] at mapped coordinate(s) ``phi`` (a = m = 0: identity).
 
-    Solves the monotone cubic y + a y^3 = (1 + a) z by Newton from y = z (build time only).
+    Solves the monotone cubic y + a y^3 = (1 + a) z by Newton from y = z (build time
+    only), then t = (1 - m) v + m v^2 with v = (1 + y)/2.
     """
     phi = np.asarray(phi, dtype=np.float64)
     w = theta_max - theta_min
@@ -732,7 +751,8 @@ def theta_of_phi(phi, theta_min, theta_max, a):
         y = y - dy
         if np.all(np.abs(dy) < 1e-16):
             break
-    return theta_min + 0.5 * w * (1.0 + y)
+    v = 0.5 * (1.0 + y)
+    return theta_min + w * ((1.0 - m) * v + m * v * v)
 
 
 def _gather2(a, ix, wx, it, wt):
@@ -976,7 +996,7 @@ def _axes(spec: TableSpec):
     x = np.linspace(math.log(spec.V_min), math.log(spec.V_max), spec.nx)
     q = np.linspace(0.0, 1.0, spec.nq)
     t = theta_of_phi(np.linspace(spec.theta_min, spec.theta_max, spec.ntheta), spec.theta_min, spec.theta_max,
-                     spec.theta_stretch)
+                     spec.theta_stretch, spec.theta_quad)
     t[0], t[-1] = spec.theta_min, spec.theta_max  # exact edges (no round-off of the inversion)
     return x, q, t
 
@@ -1098,7 +1118,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     fields = dict(
         x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]),
         ht=float((spec.theta_max - spec.theta_min) / (spec.ntheta - 1)),
-        tk=float(spec.theta_stretch),
+        tk=float(spec.theta_stretch), tm=float(spec.theta_quad),
         x_max=float(x[-1]), t_max=float(t[-1]),
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
         s=np.ascontiguousarray(s, dtype=np.float64),
@@ -1252,7 +1272,7 @@ def table_info(tab: BridgeTable) -> dict:
     nx, nq, nt = tab.p.shape
     return {
         "grid": {"nx": nx, "nq": nq, "ntheta": nt, "hx": tab.hx, "htheta_deg": math.degrees(tab.ht),
-                 "theta_stretch": tab.tk},
+                 "theta_stretch": tab.tk, "theta_quad": tab.tm},
         "domain": {"V_min": math.exp(tab.x0), "V_max": math.exp(tab.x_max),
                    "theta_min_deg": math.degrees(tab.t0), "theta_max_deg": math.degrees(tab.t_max),
                    "S": "0 .. S*(V, theta) (exact rupture gap)",

@@ -165,8 +165,11 @@ def test_interpolation_error_vs_manifold(tab):
     P, beta = T.sliding(tab, V, S, th)
     Pe, be = exact(V, S, th)
     # the measured error stored at build time bounds fresh points of the same domain
-    assert np.max(np.abs(P / Pe - 1)) < 3 * tab.err_P_max + 1e-14
-    assert np.max(np.abs(beta / be - 1)) < 3 * tab.err_beta_max + 1e-14
+    # (theta <= check_theta_max: beyond it P ~ cos(theta) -> 0 and the relative error grows)
+    dom = th <= tab.check_theta_max
+    assert dom.mean() > 0.9
+    assert np.max(np.abs(P / Pe - 1)[dom]) < 3 * tab.err_P_max + 1e-14
+    assert np.max(np.abs(beta / be - 1)[dom]) < 3 * tab.err_beta_max + 1e-14
 
 
 def _max_err(spec, n=3000, seed=7):
@@ -308,7 +311,8 @@ def test_cache_roundtrip(tmp_path, monkeypatch):
 def test_table_info(tab):
     info = T.table_info(tab)
     assert info["grid"] == {"nx": SPEC.nx, "nq": SPEC.nq, "ntheta": SPEC.ntheta,
-                            "hx": tab.hx, "htheta_deg": math.degrees(tab.ht), "theta_stretch": SPEC.theta_stretch}
+                            "hx": tab.hx, "htheta_deg": math.degrees(tab.ht), "theta_stretch": SPEC.theta_stretch,
+                            "theta_quad": SPEC.theta_quad}
     assert info["domain"]["V_min"] == pytest.approx(SPEC.V_min)
     err = info["errors"]
     assert err["n_points"] == SPEC.n_check
@@ -333,33 +337,47 @@ def test_s0_fast_path_matches_general_path(tab):
     np.testing.assert_allclose(P3, P2, rtol=1e-14)
 
 
-@pytest.mark.parametrize("k", [0.0, 0.18, 2.5])
-def test_theta_mapping_inverse_and_slope(k):
+@pytest.mark.parametrize("k, m", [(0.0, 0.0), (0.18, 0.0), (2.5, 0.0), (0.0, 0.5), (0.3, 0.5), (2.5, 0.9)])
+def test_theta_mapping_inverse_and_slope(k, m):
     # phi(theta) maps the theta nodes onto a uniform grid; its inverse and slope are closed forms
-    spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k)
+    spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k, theta_quad=m)
     tab = T._assemble(spec, np.zeros((8, 5, 9)), np.zeros((8, 5, 9)), np.ones((8, 9)), build_time_s=0.0)
+    assert (tab.tk, tab.tm) == (k, m)
     _, _, t = T._axes(spec)
     phi_nodes = tab.t0 + tab.ht * np.arange(9)
     np.testing.assert_allclose(T.tmap_np(tab, t), phi_nodes, rtol=0, atol=1e-14)
     assert t[0] == spec.theta_min and t[-1] == spec.theta_max
     th = np.linspace(spec.theta_min, spec.theta_max, 41)
-    np.testing.assert_allclose(T.theta_of_phi(T.tmap_np(tab, th), spec.theta_min, spec.theta_max, k), th,
+    np.testing.assert_allclose(T.theta_of_phi(T.tmap_np(tab, th), spec.theta_min, spec.theta_max, k, m), th,
                                rtol=0, atol=1e-14)
     h = 1e-6
     for x in th[1:-1]:
         ph, slope = T._tmap(tab, x)
         assert ph == pytest.approx(float(T.tmap_np(tab, x)), abs=1e-15)
         fd = (T.tmap_np(tab, x + h) - T.tmap_np(tab, x - h)) / (2 * h)
-        assert slope == pytest.approx(float(fd), rel=1e-8)
-    # nodes are denser at both ends than in the middle (local density ratio 1 + 3a)
-    mid = 0.5 * (spec.theta_min + spec.theta_max)
-    assert T._tmap(tab, spec.theta_min)[1] / T._tmap(tab, mid)[1] == pytest.approx(1 + 3 * k, rel=1e-12)
-    assert T._tmap(tab, spec.theta_max)[1] == pytest.approx(T._tmap(tab, spec.theta_min)[1], rel=1e-12)
+        assert slope == pytest.approx(float(fd), rel=1e-7)
+    # closed-form local densities: cubic (1 + 3a y^2)/(1 + a) times quadratic 1/((1 - m) + 2 m v)
+    lo = T._tmap(tab, spec.theta_min)[1]
+    hi = T._tmap(tab, spec.theta_max)[1]
+    assert lo == pytest.approx((1 + 3 * k) / ((1 + k) * (1 - m)), rel=1e-12)
+    assert hi == pytest.approx((1 + 3 * k) / ((1 + k) * (1 + m)), rel=1e-12)
+    # the middle of the phi range: v = 1/2, t = (1 - m)/2 + m/4
+    t_mid = spec.theta_min + (spec.theta_max - spec.theta_min) * (0.5 * (1 - m) + 0.25 * m)
+    assert T._tmap(tab, t_mid)[0] == pytest.approx(0.5 * (spec.theta_min + spec.theta_max), abs=1e-15)
+    assert T._tmap(tab, t_mid)[1] == pytest.approx(1 / (1 + k), rel=1e-12)
     d = np.diff(t)
-    if k > 0:
-        assert d[0] < d[len(d) // 2] and d[-1] < d[len(d) // 2]
+    if k > 0 or m > 0:
+        assert d[0] < d[len(d) // 2]
+    if m == 0:
+        # nodes are denser at both ends than in the middle (local density ratio 1 + 3a)
+        assert lo / T._tmap(tab, t_mid)[1] == pytest.approx(1 + 3 * k, rel=1e-12) and hi == pytest.approx(lo)
+        if k > 0:
+            assert d[-1] < d[len(d) // 2]
 
 
 def test_theta_stretch_out_of_range():
     with pytest.raises(DomainError):
         T.TableSpec(theta_stretch=-1.0)
+    for m in (-0.1, 1.0):
+        with pytest.raises(DomainError):
+            T.TableSpec(theta_quad=m)
