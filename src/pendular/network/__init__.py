@@ -1,5 +1,5 @@
 """pendular.network: bridge-bead incidence and its builders (cubic lattice, packings)."""
 
-from pendular.network.core import BridgeNetwork, cubic_lattice, from_packing, make_network
+from pendular.network.core import BridgeNetwork, CubicLattice, cubic_lattice, from_packing, make_network
 
-__all__ = ["BridgeNetwork", "cubic_lattice", "from_packing", "make_network"]
+__all__ = ["BridgeNetwork", "CubicLattice", "cubic_lattice", "from_packing", "make_network"]
