@@ -2,7 +2,24 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from pendular.backends import numba_kernels as k
+from pendular.bridge.fastpath import pressure_args
+
+_NONE = np.zeros(1, np.int32)      # stand-in incidence for kernels that ignore it (mean field)
+
+
+def _lattice(net):
+    """(L, C) for an implicit cubic lattice with uniform conductance C, else (0, 0.0).
+
+    Those networks run the lattice kernels (no incidence arrays); any other
+    network, or a lattice with per-bead conductances, runs the general kernels.
+    """
+    L = getattr(net, "lattice_L", 0)
+    if L and net.conductance.shape[0] == 1:
+        return int(L), float(net.conductance[0])
+    return 0, 0.0
 
 
 class NumbaBackend:
@@ -21,7 +38,7 @@ class NumbaBackend:
         """Per-run fast trial tables (:mod:`pendular.bridge.fastpath`) or None where not eligible.
 
         Eligible: every bridge at S = 0, xi = 1 and theta_r, theta_a inside the table
-        (set-up B); built in ~0.05 s (plus compilation once). ``fast_path=False`` at
+        (set-up B); built in ~0.1 s (plus compilation once). ``fast_path=False`` at
         construction always gives None (the general path, e.g. as a reference).
         """
         from pendular.bridge import fastpath
@@ -36,8 +53,8 @@ class NumbaBackend:
         ``fast``: a :class:`~pendular.bridge.fastpath.FastPath` for these angles (or None).
         """
         if fast is not None:
-            return k.trial_pressures_fast(fast, tab, V0, D, float(cD), net.S, net.xi, beta, theta,
-                                          float(theta_r), float(theta_a), P)
+            return k.trial_pressures_fast(*pressure_args(fast), tab, V0, D, float(cD), net.S, net.xi,
+                                          beta, theta, float(theta_r), float(theta_a), P)
         return k.trial_pressures(tab, V0, D, float(cD), net.S, net.xi, beta, theta,
                                  float(theta_r), float(theta_a), P)
 
@@ -51,7 +68,11 @@ class NumbaBackend:
 
     def bead_sums(self, net, P, Sigma):
         """Sigma (m,) = sum of P over each bead's bridges."""
-        k.bead_sums(net.a_ptr, net.b_ptr, net.b_perm, P, Sigma)
+        L = getattr(net, "lattice_L", 0)
+        if L:
+            k.lattice_bead_sums(int(L), P, Sigma)
+        else:
+            k.bead_sums(net.a_ptr, net.b_ptr, net.b_perm, P, Sigma)
 
     def total(self, x):
         """Deterministic sum of a (n,) array."""
@@ -59,26 +80,61 @@ class NumbaBackend:
 
     def rhs(self, model, net, P, Sigma, Pbar, CNc, F):
         """F (n,) = dV/dt; model 0 network (needs Sigma), 1 mean field (needs Pbar, CNc)."""
+        L, C = _lattice(net)
+        if model == 0 and L:
+            return k.lattice_rhs(L, C, P, Sigma, F)
+        if model != 0:
+            return k.rhs(model, _NONE, _NONE, _NONE, np.ones(1), P, Sigma, float(Pbar), float(CNc), F)
         return k.rhs(model, net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance, P, Sigma,
                      float(Pbar), float(CNc), F)
 
     def stage(self, model, net, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu, nu, mut, gt, h):
         """Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), in place; returns (bad, code)."""
-        return k.stage(model, net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance, P, Sigma,
-                       float(Pbar), float(CNc), Dprev, Dcur, F0, float(mu), float(nu), float(mut),
-                       float(gt), float(h))
+        if model != 0:
+            a = b = nb = _NONE
+            C = np.ones(1)
+        else:
+            a, b, nb, C = net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance
+        return k.stage(model, a, b, nb, C, P, Sigma, float(Pbar), float(CNc), Dprev, Dcur, F0,
+                       float(mu), float(nu), float(mut), float(gt), float(h))
+
+    def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
+                    Dprev, Dcur, F0, mu, nu, mut, gt, h, fast=None):
+        """:meth:`stage`, then P = trial pressures at V0 + Dcur; returns (bad, code).
+
+        On the implicit lattice with the fast path this is one fused pass
+        (``numba_kernels.lattice_stage_trial``); elsewhere the two calls in turn.
+        """
+        L, C = _lattice(net)
+        if model == 0 and L and fast is not None:
+            return k.lattice_stage_trial(*pressure_args(fast), tab, L, C, V0, beta, theta, float(theta_r),
+                                         float(theta_a), P, Sigma, Dprev, Dcur, F0, float(mu),
+                                         float(nu), float(mut), float(gt), float(h))
+        bad, code = self.stage(model, net, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu, nu, mut, gt, h)
+        if bad >= 0:
+            return bad, code
+        return self.trial_pressures(tab, net, V0, Dcur, 1.0, beta, theta, theta_r, theta_a, P,
+                                    fast=fast)
 
     def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel, fast=None):
         """max_i w_i |dP/dV|_i (see numba_kernels.stiffness); returns (value, bad, code)."""
+        L, C = _lattice(net)
+        scale = 1.0
+        if model == 0 and L:
+            # uniform degree w = C (6 - 1) + C (6 - 1): the kernel's unweighted form, scaled
+            model, scale = 1, 10.0 * C
+        if model != 0:
+            a = b = nb = _NONE
+            Cs = np.ones(1)
+        else:
+            a, b, nb, Cs = net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance
         if fast is not None:
             v, i, c = k.stiffness_fast(fast, model, tab, V0, net.S, net.xi, beta, theta,
-                                       float(theta_r), float(theta_a), P0, net.bead_a, net.bead_b,
-                                       net.bridges_per_bead, net.conductance, float(rel))
-            return float(v), int(i), int(c)
-        v, i, c = k.stiffness(model, tab, V0, net.S, net.xi, beta, theta, float(theta_r),
-                              float(theta_a), P0, net.bead_a, net.bead_b, net.bridges_per_bead,
-                              net.conductance, float(rel))
-        return float(v), int(i), int(c)
+                                       float(theta_r), float(theta_a), P0, a, b, nb, Cs, float(rel))
+        else:
+            v, i, c = k.stiffness(model, tab, V0, net.S, net.xi, beta, theta, float(theta_r),
+                                  float(theta_a), P0, a, b, nb, Cs, float(rel))
+        return float(v) * scale, int(i), int(c)
 
     def rkc_error_sq(self, V0, D, F0, F1, h, atol, rtol):
         """Sum of squared weighted RKC2 error estimates (see numba_kernels.rkc_error_sq)."""

@@ -21,7 +21,7 @@ from numba import prange
 
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
-from pendular.bridge.fastpath import fast_trial
+from pendular.bridge.fastpath import fast_pressure, fast_trial, outside
 from pendular.hysteresis import initial_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
@@ -319,8 +319,10 @@ def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, th
     """General-path trial of bridges lo..hi-1 into P: (first failing bridge or -1, code)."""
     for i in range(lo, hi):
         v = V0[i] + cD * D[i]
+        if not np.isfinite(v):
+            return i, FAIL_NONFINITE
         if not (v > 0.0):
-            return i, (FAIL_VOLUME if v == v else FAIL_NONFINITE)
+            return i, FAIL_VOLUME
         _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
                                      theta_r, theta_a)
         if st != 0:
@@ -331,36 +333,57 @@ def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, th
     return -1, FAIL_NONE
 
 
-@pjit
-def trial_pressures_fast(ft, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
-    """:func:`trial_pressures` through the fast path ``ft``. Returns (first failing bridge or -1, code).
-
-    The hot loop holds only the fast trial (its P is finite by construction: finite
-    tables, V in (0, V_max]); a chunk with any bridge outside the fast path's range
-    (status != 0, which includes V <= 0 or NaN) is redone by the general path, which
-    also reports the failure. Keeping the general fallback out of the hot loop
-    halved its cost (measured, 1 thread).
-    """
+@jit
+def _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
+    """General-path trial of every flagged chunk (in parallel): (first failing bridge or -1, code)."""
     n = V0.shape[0]
     sS = 1 if S.shape[0] > 1 else 0
     sX = 1 if xi.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    slow = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        flag = 0
-        for i in range(c * size, min(n, (c + 1) * size)):
-            _, _, _, p, st = fast_trial(ft, V0[i] + cD * D[i], beta[i])
-            P[i] = p
-            flag |= st
-        slow[c] = flag
+    nch = slow.shape[0]
     bad = np.full(nch, -1, np.int64)
     code = np.zeros(nch, np.int64)
-    if slow.any():
-        for c in prange(nch):
-            if slow[c] != 0:
-                bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD,
-                                               S, sS, xi, sX, beta, theta, theta_r, theta_a, P)
+    for c in range(nch):
+        if slow[c] != 0:
+            bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD,
+                                           S, sS, xi, sX, beta, theta, theta_r, theta_a, P)
     return _first_bad(bad, code)
+
+
+@pjit
+def trial_pressures_fast(G, Tp, inv_hu, inv_hs, V_max, tab, V0, D, cD, S, xi, beta, theta, theta_r,
+                         theta_a, P):
+    """:func:`trial_pressures` through the fast path (its tables as ``fastpath.pressure_args``).
+
+    Returns (first failing bridge or -1, code).
+
+    The hot loop holds only the branch-free fast pressure (finite by construction:
+    finite tables, V clamped into (0, V_max]), so LLVM vectorises it; a second,
+    cheap pass counts per chunk the volumes outside the fast path's range (V <= 0,
+    NaN, V > V_max), and those chunks are redone by the general path, which also
+    reports the failure.
+    """
+    n = V0.shape[0]
+    nch, size = _nchunks(n)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, V0[i] + cD * D[i], beta[i])
+    slow = _outside_chunks(V0, D, cD, V_max, nch, size)
+    if not slow.any():
+        return -1, FAIL_NONE
+    return _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P)
+
+
+@pjit
+def _outside_chunks(V0, D, cD, V_max, nch, size):
+    """Per chunk of ``size`` bridges: number of volumes V0 + cD D the fast path cannot take."""
+    n = V0.shape[0]
+    slow = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        f = 0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            f += outside(V0[i] + cD * D[i], V_max)
+        slow[c] = f
+    return slow
 
 
 @pjit
@@ -437,3 +460,128 @@ def stiffness_fast(ft, model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0,
         part[c] = mx
     i, cd = _first_bad(bad, code)
     return part.max(), i, cd
+
+
+# --- implicit cubic lattice (network.CubicLattice), uniform conductance C -------------------
+# Bead c = (x L + y) L + z; bridge 3 c + k joins c to its +x/+y/+z neighbour (k = 0/1/2), so
+# every bead has n_a = 6 bridges. The loops run over x planes (prange), y rows and z, which
+# makes every bead-sum access a contiguous stream (no index arrays, no gathers); the
+# per-plane flags play the role of the chunks above (fixed partition: thread-count
+# independent results).
+
+
+@jit
+def _wrap_up(x, L):
+    return x + 1 if x < L - 1 else 0
+
+
+@jit
+def _wrap_down(x, L):
+    return x - 1 if x > 0 else L - 1
+
+
+@pjit
+def lattice_bead_sums(L, P, Sigma):
+    """Sigma[c] = sum of P over the 6 bridges of bead c (own +x/+y/+z, then -x, -y, -z). (L^3,)."""
+    L2 = L * L
+    for x in prange(L):
+        xm = _wrap_down(x, L)
+        for y in range(L):
+            ym = _wrap_down(y, L)
+            row = x * L2 + y * L
+            rx = xm * L2 + y * L
+            ry = x * L2 + ym * L
+            for z in range(L):
+                c = row + z
+                zm = _wrap_down(z, L)
+                Sigma[c] = ((P[3 * c] + P[3 * c + 1] + P[3 * c + 2])
+                            + (P[3 * (rx + z)] + P[3 * (ry + z) + 1] + P[3 * (row + zm) + 2]))
+
+
+@jit
+def _lattice_first_bad(flag, L):
+    """First flagged plane as (first bridge of that plane, 1) or (-1, 0)."""
+    for x in range(L):
+        if flag[x] != 0:
+            return 3 * x * L * L, 1
+    return -1, 0
+
+
+@pjit
+def lattice_rhs(L, C, P, Sigma, F):
+    """F = dV/dt = C (Sigma_a - 6 P_i) + C (Sigma_b - 6 P_i) on the lattice; returns (bad, code)."""
+    L2 = L * L
+    flag = np.zeros(L, np.int64)
+    for x in prange(L):
+        xp = _wrap_up(x, L)
+        bad = 0
+        for y in range(L):
+            yp = _wrap_up(y, L)
+            row = x * L2 + y * L
+            rx = xp * L2 + y * L
+            ry = x * L2 + yp * L
+            for z in range(L):
+                c = row + z
+                sa = Sigma[c]
+                i = 3 * c
+                f0 = C * ((sa - 6.0 * P[i]) + (Sigma[rx + z] - 6.0 * P[i]))
+                f1 = C * ((sa - 6.0 * P[i + 1]) + (Sigma[ry + z] - 6.0 * P[i + 1]))
+                f2 = C * ((sa - 6.0 * P[i + 2]) + (Sigma[row + _wrap_up(z, L)] - 6.0 * P[i + 2]))
+                F[i] = f0
+                F[i + 1] = f1
+                F[i + 2] = f2
+                bad += 0 if np.isfinite(f0 + f1 + f2) else 1
+        flag[x] = bad
+    i, c = _lattice_first_bad(flag, L)
+    if i < 0:
+        return -1, FAIL_NONE
+    for j in range(i, i + 3 * L2):      # the first non-finite flux of that plane
+        if not np.isfinite(F[j]):
+            return j, FAIL_NONFINITE
+    return i, FAIL_NONFINITE
+
+
+@pjit
+def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta, theta_r, theta_a,
+                        P, Sigma, Dprev, Dcur, F0, mu, nu, mut, gt, h):
+    """RKC stage and the next trial pressures in one pass over the lattice bridges.
+
+    Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), F(P) from the pressures P and
+    bead sums Sigma of the previous stage (as :func:`stage`), then P <- trial
+    pressure at V0 + Dcur (as :func:`trial_pressures_fast`): one read of the bridge
+    arrays instead of two. A plane (x = const) with a volume outside the fast path,
+    a non-finite increment included, is redone by the general path (which reports
+    the failure).
+    Returns (first failing bridge or -1, code).
+    """
+    L2 = L * L
+    for r in prange(L2):
+        # one z row of beads (x, y) = divmod(r, L) and its 3 L contiguous bridges: first the
+        # stage update (scalar, streams), then the trial over the same bridges while they are
+        # in L1. This split vectorises the trial (AVX gathers); one loop doing both did not
+        # (measured 55 vs 21 M bridges/s on one core).
+        x = r // L
+        y = r - x * L
+        row = r * L
+        rx = _wrap_up(x, L) * L2 + y * L
+        ry = x * L2 + _wrap_up(y, L) * L
+        for z in range(L):
+            c = row + z
+            i = 3 * c
+            sa = Sigma[c]
+            p0 = P[i]
+            p1 = P[i + 1]
+            p2 = P[i + 2]
+            f0 = C * ((sa - 6.0 * p0) + (Sigma[rx + z] - 6.0 * p0))
+            f1 = C * ((sa - 6.0 * p1) + (Sigma[ry + z] - 6.0 * p1))
+            f2 = C * ((sa - 6.0 * p2) + (Sigma[row + _wrap_up(z, L)] - 6.0 * p2))
+            Dcur[i] = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
+            Dcur[i + 1] = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
+            Dcur[i + 2] = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
+        for i in range(3 * row, 3 * row + 3 * L):
+            P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, V0[i] + Dcur[i], beta[i])
+    slow = _outside_chunks(V0, Dcur, 1.0, V_max, L, 3 * L2)
+    if not slow.any():
+        return -1, FAIL_NONE
+    return _redo_chunks(slow, 3 * L2, tab, V0, Dcur, 1.0, np.zeros(1), np.ones(1), beta, theta,
+                        theta_r, theta_a, P)

@@ -91,6 +91,14 @@ class NumpyBackend:
         Dcur[:] = mu * Dprev + nu * Dcur + h * (mut * f + gt * F0)
         return _first(~np.isfinite(Dcur), FAIL_NONFINITE)
 
+    def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
+                    Dprev, Dcur, F0, mu, nu, mut, gt, h):
+        """:meth:`stage`, then P = trial pressures at V0 + Dcur; returns (bad, code)."""
+        bad, code = self.stage(model, net, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu, nu, mut, gt, h)
+        if bad >= 0:
+            return bad, code
+        return self.trial_pressures(tab, net, V0, Dcur, 1.0, beta, theta, theta_r, theta_a, P)
+
     def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel):
         dv = rel * V0
         up = self._trial_all(tab, net, V0 + dv, beta, theta, theta_r, theta_a)

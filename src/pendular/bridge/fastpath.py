@@ -16,14 +16,17 @@ bridge table (``bridge.tables``) onto a uniform grid in u = V^(1/4):
 Why u = V^(1/4): at S = 0 the table's own variables are p_hat and c_hat with
 beta = beta_ref (1 + u c_hat), beta_ref = (2/pi)^(1/4) u, and below V_min the
 table continues both as quadratics in u (docs/DESIGN.md), so g and p_hat are
-smooth in u down to V -> 0 (the interpolant reproduces the continuation
-exactly) and u costs two square roots instead of a logarithm. With the default
-2048 u-nodes the u spacing (4.9e-4 for V_max = 1) is finer than the table's ln V
-spacing (du = u h_x / 4) for all V above ~5e-9; below, the table itself is
-the quadratic continuation. Resampling a piecewise cubic (O(h_T^4)) with a
-finer cubic adds at most O(h_u/h_T) times the table error, so the fast path
-agrees with the reference within the table's interpolation error
-(``tests/unit/bridge/test_fastpath.py`` measures it on random states).
+smooth in u down to V -> 0 and u costs two square roots instead of a logarithm.
+
+Why linear in u and cubic in sigma: the hot loops are vectorised by LLVM
+(AVX2/AVX-512 gathers), and each table entry a bridge reads is one gather lane,
+so the cost of a lookup is its number of entries. A cubic in u read 8 entries
+of G and 16 of T per bridge; linear in u reads 4 + 8, and its O(h_u^2) error is
+made negligible by a fine u grid (default 4096 nodes, h_u = 2.4e-4 for V_max =
+1: the resampling adds < 1e-7 to the table's own S = 0 error, measured in
+``tests/unit/bridge/test_fastpath.py``) while G and the pressure plane of T
+(0.7 MB) still fit in L2. Theta and p_hat are stored as separate planes, so the
+pressure-only lookup of a stage touches only the pressure plane.
 
 The sliding and pinned tables share the u nodes and the pinned edges sigma =
 0, 1 are the sliding values, so P is continuous across mode switches exactly.
@@ -45,8 +48,9 @@ from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.errors import DomainError, check_range
 
-__all__ = ["FastPath", "build_fast_path", "eligible", "fast_trial", "fast_trial_np",
-           "FAST_OK", "FAST_OUTSIDE"]
+__all__ = ["FastPath", "build_fast_path", "eligible", "fast_trial", "fast_pressure", "outside",
+           "pressure_args",
+           "fast_trial_np", "FAST_OK", "FAST_OUTSIDE"]
 
 #: Like ``pendular._jit.jit`` but inlined at the numba-IR level into the prange kernels: as
 #: ordinary calls these per-bridge functions measured 1.5-2x slower (the call boundary
@@ -64,7 +68,7 @@ class FastPath(NamedTuple):
     """Resampled trial tables of one run (numba-typable).
 
     G (n_u, 4): g_a, p_a, g_r, p_r on u_i = i h_u (g = beta/u [rad], p_hat = P sqrt(2V/pi));
-    T (n_u, n_s, 2): theta [rad] and p_hat of the pinned bridge at (u_i, sigma_j = j h_s).
+    Tp, Tt (n_u, n_s): p_hat and theta [rad] of the pinned bridge at (u_i, sigma_j = j h_s).
     """
 
     h_u: float
@@ -73,7 +77,8 @@ class FastPath(NamedTuple):
     theta_r: float
     theta_a: float
     G: np.ndarray
-    T: np.ndarray
+    Tp: np.ndarray
+    Tt: np.ndarray
 
 
 def eligible(net, theta_r, theta_a, tab) -> bool:
@@ -118,11 +123,11 @@ def _build_pinned(tab, u, V, G, sig, theta_r, theta_a, T, status):
             guess = th
 
 
-def build_fast_path(tab, theta_r, theta_a, *, n_u=2048, n_s=17) -> FastPath:
+def build_fast_path(tab, theta_r, theta_a, *, n_u=4096, n_s=17) -> FastPath:
     """Resample the table's S = 0 trial functions for one (theta_r, theta_a) [rad].
 
     n_u nodes in u = V^(1/4) on [0, V_max^(1/4)], n_s nodes in sigma on [0, 1].
-    About n_u n_s pinned inversions (~0.1 s). Raises DomainError if an angle lies
+    About n_u n_s pinned inversions (~0.1-0.2 s). Raises DomainError if an angle lies
     outside the table or a resampled node has no bridge.
     """
     check_range("theta_r", theta_r, tab.t0, tab.t_max, unit="rad")
@@ -152,12 +157,13 @@ def build_fast_path(tab, theta_r, theta_a, *, n_u=2048, n_s=17) -> FastPath:
     else:   # no pinned range: every sigma node is the sliding bridge
         T[:, :, 0] = theta_a
         T[:, :, 1] = G[:, 1:2]
-    # u = 0: below V_min the table is quadratic in u, so extrapolate exactly from nodes 1-3
+    # u = 0: below V_min the table is quadratic in u, so extrapolate it exactly from nodes 1-3
     G[0] = 3.0 * G[1] - 3.0 * G[2] + G[3]
     T[0] = 3.0 * T[1] - 3.0 * T[2] + T[3]
     if not (np.isfinite(G).all() and np.isfinite(T).all()):
         raise DomainError("fast path: non-finite resampled table")
-    return FastPath(float(h_u), 1.0 / (n_s - 1), float(V_max), float(theta_r), float(theta_a), G, T)
+    return FastPath(float(h_u), 1.0 / (n_s - 1), float(V_max), float(theta_r), float(theta_a), G,
+                    np.ascontiguousarray(T[:, :, 1]), np.ascontiguousarray(T[:, :, 0]))
 
 
 @_inline
@@ -170,6 +176,74 @@ def _locate(x, inv_h, n):
     if s > n - 4:
         s = n - 4
     return s, t - s
+
+
+@_inline
+def _cell(x, inv_h, n):
+    """Linear cell k in [0, n-2] and local coordinate t = x/h - k (uniform grid from 0)."""
+    t = x * inv_h
+    k = min(int(t), n - 2)
+    return k, t - k
+
+
+@_inline
+def _bounds(G, inv_h_u, u):
+    """Sliding angles beta_a(V), beta_r(V) [rad], the u cell k and its weight t."""
+    k, t = _cell(u, inv_h_u, G.shape[0])
+    ba = (G[k, 0] + t * (G[k + 1, 0] - G[k, 0])) * u
+    br = (G[k, 2] + t * (G[k + 1, 2] - G[k, 2])) * u
+    return ba, br, k, t
+
+
+@_inline
+def _sigma(ba, br, beta_old):
+    """Normalised pinned angle clamped to [0, 1] (0 / 1: at or past the advancing / receding bound)."""
+    den = br - ba          # > 0 for theta_r < theta_a (beta decreases with theta)
+    sig = (beta_old - ba) / den if den > 0.0 else 0.0
+    return min(max(sig, 0.0), 1.0)
+
+
+@_inline
+def _plane(A, k, t, j, v0, v1, v2, v3):
+    """Linear in u (rows k, k+1), cubic in sigma (columns j..j+3) of a (n_u, n_s) plane."""
+    a0 = v0 * A[k, j] + v1 * A[k, j + 1] + v2 * A[k, j + 2] + v3 * A[k, j + 3]
+    a1 = v0 * A[k + 1, j] + v1 * A[k + 1, j + 1] + v2 * A[k + 1, j + 2] + v3 * A[k + 1, j + 3]
+    return a0 + t * (a1 - a0)
+
+
+def pressure_args(ft: FastPath) -> tuple:
+    """The arguments (G, Tp, 1/h_u, 1/h_s, V_max) of :func:`fast_pressure` for ``ft``."""
+    return ft.G, ft.Tp, 1.0 / ft.h_u, 1.0 / ft.h_s, ft.V_max
+
+
+@_inline
+def fast_pressure(G, Tp, inv_h_u, inv_h_s, V_max, V, beta_old):
+    """Trial pressure [gamma/R0] of one bridge at volume V [R0^3] from its committed beta_old.
+
+    For V in (0, V_max] only: V is clamped into that range and nothing reports
+    it, so callers check the range themselves (:func:`outside`, in a separate
+    pass) and redo those bridges on the general path. This is what lets LLVM
+    vectorise the stage loops (AVX gathers for the table reads): measured on one
+    core, 75-85 M bridges/s against ~40 M/s with the in-loop flag that any use
+    of a validity result inside the loop forced (and the same ~40 M/s when the
+    tables come as one tuple, whose arrays numba's alias analysis does not
+    separate). Hence the tables as plain arguments (:func:`pressure_args`).
+    Same value as :func:`fast_trial`'s P.
+    """
+    v = min(max(V, 1e-300), V_max)
+    sv = math.sqrt(v)
+    u = math.sqrt(sv)
+    ba, br, k, t = _bounds(G, inv_h_u, u)
+    sig = _sigma(ba, br, beta_old)
+    j, r = _locate(sig, inv_h_s, Tp.shape[1])
+    v0, v1, v2, v3 = _w(r)
+    return _plane(Tp, k, t, j, v0, v1, v2, v3) * (_P_FAC / sv)
+
+
+@_inline
+def outside(V, V_max):
+    """1 where the fast path cannot take volume V (not in (0, V_max], NaN included), else 0."""
+    return 0 if (V > 0.0) & (V <= V_max) else 1
 
 
 @_inline
@@ -188,35 +262,22 @@ def fast_trial(ft, V, beta_old):
     """
     if not (V > 0.0) or not (V <= ft.V_max):
         return 0, 0.0, 0.0, 0.0, FAST_OUTSIDE
-    u = math.sqrt(math.sqrt(V))
-    G = ft.G
-    T = ft.T
-    s, t = _locate(u, 1.0 / ft.h_u, G.shape[0])
-    w0, w1, w2, w3 = _w(t)
-    ba = (w0 * G[s, 0] + w1 * G[s + 1, 0] + w2 * G[s + 2, 0] + w3 * G[s + 3, 0]) * u
-    br = (w0 * G[s, 2] + w1 * G[s + 1, 2] + w2 * G[s + 2, 2] + w3 * G[s + 3, 2]) * u
-    den = br - ba          # > 0 for theta_r < theta_a (beta decreases with theta)
-    sig = (beta_old - ba) / den if den > 0.0 else 0.0
-    sig = min(max(sig, 0.0), 1.0)
-    k, r = _locate(sig, T.shape[1] - 1.0, T.shape[1])
+    sv = math.sqrt(V)
+    u = math.sqrt(sv)
+    ba, br, k, t = _bounds(ft.G, 1.0 / ft.h_u, u)
+    sig = _sigma(ba, br, beta_old)
+    j, r = _locate(sig, 1.0 / ft.h_s, ft.Tp.shape[1])
     v0, v1, v2, v3 = _w(r)
-    th = 0.0
-    ph = 0.0
-    for a in range(4):
-        wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
-        row = s + a
-        th += wa * (v0 * T[row, k, 0] + v1 * T[row, k + 1, 0] + v2 * T[row, k + 2, 0]
-                    + v3 * T[row, k + 3, 0])
-        ph += wa * (v0 * T[row, k, 1] + v1 * T[row, k + 1, 1] + v2 * T[row, k + 2, 1]
-                    + v3 * T[row, k + 3, 1])
+    ph = _plane(ft.Tp, k, t, j, v0, v1, v2, v3)
+    th = _plane(ft.Tt, k, t, j, v0, v1, v2, v3)
     adv = ba >= beta_old
     rec = (not adv) and br <= beta_old
     mode = 1 if adv else (-1 if rec else 0)
     beta = ba if adv else (br if rec else beta_old)
-    # sliding: the bound itself (the u-weights sum to 1 only to round-off); pinned: the
+    # sliding: the bound itself (the weights sum to 1 only to round-off); pinned: the
     # interpolated angle, which may overshoot a bound by the interpolation error
     th = ft.theta_a if adv else (ft.theta_r if rec else min(max(th, ft.theta_r), ft.theta_a))
-    return mode, beta, th, ph * (_P_FAC / (u * u)), FAST_OK
+    return mode, beta, th, ph * (_P_FAC / sv), FAST_OK
 
 
 def _locate_np(x, h, n):
@@ -230,33 +291,42 @@ def _w_np(t):
     return np.stack([-b * c * d / 6.0, a * c * d / 2.0, -a * b * d / 2.0, a * b * c / 6.0])
 
 
+def _cell_np(x, h, n):
+    t = x / h
+    k = np.minimum(np.floor(t).astype(np.int64), n - 2)
+    return k, t - k
+
+
 def fast_trial_np(ft: FastPath, V, beta_old):
     """NumPy twin of :func:`fast_trial` for (n,) arrays: (mode int8, beta, theta, P, status) (n,)."""
     V = np.asarray(V, dtype=np.float64)
     beta_old = np.asarray(beta_old, dtype=np.float64)
     ok = (V > 0.0) & (V <= ft.V_max)
-    u = np.sqrt(np.sqrt(np.where(ok, V, ft.V_max)))
-    s, t = _locate_np(u, ft.h_u, ft.G.shape[0])
-    w = _w_np(t)                                          # (4, n)
-    rows = s[None, :] + np.arange(4)[:, None]             # (4, n)
-    g = np.einsum("an,anc->nc", w, ft.G[rows])            # (n, 4)
+    sv = np.sqrt(np.where(ok, V, ft.V_max))
+    u = np.sqrt(sv)
+    k, t = _cell_np(u, ft.h_u, ft.G.shape[0])
+    g = ft.G[k] + t[:, None] * (ft.G[k + 1] - ft.G[k])       # (n, 4)
     ba, br = g[:, 0] * u, g[:, 2] * u
     den = br - ba
     with np.errstate(invalid="ignore", divide="ignore"):
         sig = np.where(den > 0.0, (beta_old - ba) / np.where(den > 0.0, den, 1.0), 0.0)
     sig = np.clip(sig, 0.0, 1.0)
-    k, r = _locate_np(sig, ft.h_s, ft.T.shape[1])
-    v = _w_np(r)
-    cols = k[None, :] + np.arange(4)[:, None]             # (4, n)
-    blk = ft.T[rows[:, None, :], cols[None, :, :]]        # (4, 4, n, 2)
-    tp = np.einsum("an,bn,abnc->nc", w, v, blk)
+    j, r = _locate_np(sig, ft.h_s, ft.Tp.shape[1])
+    v = _w_np(r)                                              # (4, n)
+    cols = j[None, :] + np.arange(4)[:, None]                 # (4, n)
+
+    def plane(A):
+        a0 = np.einsum("bn,bn->n", v, A[k[None, :], cols])
+        a1 = np.einsum("bn,bn->n", v, A[k[None, :] + 1, cols])
+        return a0 + t * (a1 - a0)
+
+    ph, th = plane(ft.Tp), plane(ft.Tt)
     adv = ba >= beta_old
     rec = ~adv & (br <= beta_old)
     mode = np.where(adv, 1, np.where(rec, -1, 0)).astype(np.int8)
     beta = np.where(adv, ba, np.where(rec, br, beta_old))
-    theta = np.where(adv, ft.theta_a, np.where(rec, ft.theta_r,
-                                                np.clip(tp[:, 0], ft.theta_r, ft.theta_a)))
-    P = tp[:, 1] * _P_FAC / (u * u)
+    theta = np.where(adv, ft.theta_a, np.where(rec, ft.theta_r, np.clip(th, ft.theta_r, ft.theta_a)))
+    P = ph * _P_FAC / sv
     status = np.where(ok, FAST_OK, FAST_OUTSIDE).astype(np.int64)
     for arr in (mode, beta, theta, P):
         arr[~ok] = 0

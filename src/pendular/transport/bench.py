@@ -22,12 +22,13 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
           mean_volume=0.02, seed=1, backend="numba", threads=None, fast_path=True) -> dict:
     """Bridge-steps per second of one full flux evaluation on the L^3 lattice, and bytes per bridge.
 
-    One flux evaluation = hysteresis trial of every bridge (table lookups and the
-    pinned Newton inversion) + bead sums + the fused RKC stage update, i.e. what
-    a stage of the integrator costs. The state is first relaxed by one RKC step
+    One flux evaluation = bead sums + the RKC stage update + the hysteresis trial of
+    every bridge at the new stage volumes (table lookups; the pinned inversion),
+    i.e. what a stage of the integrator costs (on the implicit lattice with the
+    fast path, the last two are one fused pass). The state is first relaxed by one RKC step
     from the paper's initial condition so that the mix of modes is realistic.
     Returned keys: L, n_bridges, bridge_steps_per_s, seconds_per_evaluation,
-    transport_only_bridge_steps_per_s (bead sums + stage update without the trial),
+    transport_only_bridge_steps_per_s (bead sums + flux without the trial),
     bytes_per_bridge (state + network + integrator work arrays), state_bytes_per_bridge,
     compile_s (first call, from the numba cache if warm), setup_s, threads, fast_path (whether
     the S = 0 fast trial of ``bridge.fastpath`` ran; ``fast_path=False`` forces the general path).
@@ -72,29 +73,38 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
         h = 0.1 * float(np.min(st.V / np.maximum(np.abs(F0), 1e-300)))
         np.multiply(F0, h, out=D)
         P = st.P.copy()
+        tr, ta = params.theta_r, params.theta_a
+        bad, _ = be.trial_pressures(table, net, st.V, D, 1.0, st.beta, st.theta, tr, ta, P,
+                                    **pb._fast_kw)
+        if bad >= 0:
+            raise RuntimeError(f"bench trial failed at bridge {bad}")
+        # measured before anything else could build an explicit incidence of the lattice
+        bytes_total = st.nbytes() + net.nbytes() + _work_bytes(net, integrator)
         walls = []
         for _ in range(int(repeats)):
+            # one RKC stage as the integrator runs it: bead sums, then the stage update and
+            # the next trial (one fused pass on the lattice with the fast path)
             t1 = time.perf_counter()
-            bad, _ = be.trial_pressures(table, net, st.V, D, 1.0, st.beta, st.theta,
-                                        params.theta_r, params.theta_a, P, **pb._fast_kw)
             pb.flux_prepare(P)
-            be.stage(0, net, P, pb.Sigma, 0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h)
+            bad, _ = be.stage_trial(0, table, net, st.V, st.beta, st.theta, tr, ta, P, pb.Sigma,
+                                    0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h, **pb._fast_kw)
             walls.append(time.perf_counter() - t1)
             if bad >= 0:
                 raise RuntimeError(f"bench trial failed at bridge {bad}")
         w = float(np.median(walls))
+        F1 = np.zeros(net.n_bridges)
         walls_t = []
-        for _ in range(int(repeats)):   # bead sums + fused stage alone (no hysteresis trial)
+        for _ in range(int(repeats)):   # bead sums + flux alone (no hysteresis trial)
             t1 = time.perf_counter()
             pb.flux_prepare(P)
-            be.stage(0, net, P, pb.Sigma, 0.0, 0.0, D, D2, F0, 1.0, 0.0, 0.5, 0.1, h)
+            be.rhs(0, net, P, pb.Sigma, 0.0, 0.0, F1)
             walls_t.append(time.perf_counter() - t1)
         w_t = float(np.median(walls_t))
         n = net.n_bridges
         return {"L": int(L), "n_bridges": n, "integrator": integrator,
                 "bridge_steps_per_s": n / w, "seconds_per_evaluation": w,
                 "transport_only_bridge_steps_per_s": n / w_t,
-                "bytes_per_bridge": (st.nbytes() + net.nbytes() + _work_bytes(net, integrator)) / n,
+                "bytes_per_bridge": bytes_total / n,
                 "state_bytes_per_bridge": st.nbytes() / n,
                 "compile_s": compile_s, "setup_s": setup_s, "fast_path": pb.fast is not None,
                 "fast_build_s": fast_build_s, "threads": int(numba.get_num_threads()),

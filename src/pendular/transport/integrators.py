@@ -275,21 +275,23 @@ class RKC2:
         Dprev, Dcur = self.Da, self.Db
         Dcur.fill(0.0)                    # D_0 = 0
         np.multiply(self.F0, mut1 * h, out=Dprev)  # D_1
-        for j in range(2, s + 1):
-            bad, code = pb.trial(st, Dprev, 1.0, st.P)
-            if bad >= 0:
-                return None, bad, code
-            pb.flux_prepare(st.P)
-            bad, code = be.stage(pb.model_id, pb.net, st.P, pb.Sigma, pb.Pbar, pb.CNc, Dprev, Dcur,
-                                 self.F0, mu[j], nu[j], mut[j], gt[j], h)
-            st.n_rhs += 1
-            if bad >= 0:
-                return None, bad, code
-            Dprev, Dcur = Dcur, Dprev
-        # Dprev = D_s; F(Y_s) into the free buffer for the error estimate
         bad, code = pb.trial(st, Dprev, 1.0, st.P)
         if bad >= 0:
             return None, bad, code
+        prm = pb.params
+        for j in range(2, s + 1):
+            # st.P = P(Y_{j-1}); one (fused, where the backend can) pass gives D_j and P(Y_j)
+            pb.flux_prepare(st.P)
+            bad, code = be.stage_trial(pb.model_id, pb.tab, pb.net, st.V, st.beta, st.theta,
+                                       prm.theta_r, prm.theta_a, st.P, pb.Sigma, pb.Pbar, pb.CNc,
+                                       Dprev, Dcur, self.F0, mu[j], nu[j], mut[j], gt[j], h,
+                                       **pb._fast_kw)
+            st.n_rhs += 1
+            st.n_trials += 1
+            if bad >= 0:
+                return None, bad, code
+            Dprev, Dcur = Dcur, Dprev
+        # Dprev = D_s, st.P = P(Y_s); F(Y_s) into the free buffer for the error estimate
         pb.flux(st, st.P, Dcur)
         atol = pb.atol
         err = math.sqrt(be.rkc_error_sq(st.V, Dprev, self.F0, Dcur, h, atol, pb.params.rtol)

@@ -117,14 +117,14 @@ def test_kernels_fall_back_to_the_general_path(tab, ft):
     D = np.zeros(n)
     z, o = np.zeros(1), np.ones(1)
     P_fast, P_ref = np.zeros(n), np.zeros(n)
-    assert k.trial_pressures_fast(ft, tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == \
+    assert k.trial_pressures_fast(*fp.pressure_args(ft), tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == \
         k.trial_pressures(tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_ref) == (17, k.FAIL_TABLE)
     V[17] = 0.5
     V[42] = -1e-3                   # negative volume: FAIL_VOLUME, as in the general path
-    assert k.trial_pressures_fast(ft, tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == \
+    assert k.trial_pressures_fast(*fp.pressure_args(ft), tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == \
         (42, k.FAIL_VOLUME)
     V[42] = 0.1
-    assert k.trial_pressures_fast(ft, tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == (-1, 0)
+    assert k.trial_pressures_fast(*fp.pressure_args(ft), tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_fast) == (-1, 0)
     assert k.trial_pressures(tab, V, D, 1.0, z, o, b0, th0, TR, TA, P_ref) == (-1, 0)
     D_ = np.sqrt(2.0 * V / np.pi)
     assert np.max(np.abs(P_fast - P_ref) / np.maximum(np.abs(P_ref), 1.0 / D_)) < _tol_P(tab)
