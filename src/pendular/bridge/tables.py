@@ -9,12 +9,15 @@ Axes (uniform in these coordinates; all maps analytic, so a lookup finds its cel
   x = ln V                  in [ln V_min, ln V_max]
   q = 1 - sqrt(1 - T/T*)    in [0, 1],   T = ln(1 + S/sqrt(V)),  T* = T(S*(V, theta))
   phi(theta)                in [theta_min, theta_max]   (radians),
-      phi = theta_min + (theta_max - theta_min) (1 + (y + a y^3)/(1 + a))/2,
-      y = 2 (theta - theta_min)/(theta_max - theta_min) - 1,  a = ``theta_stretch``
-``phi`` puts the theta nodes closer together at both ends of the range (local
-density 1 + 3a times the middle's): near rupture the pressure varies fastest in
-theta at theta -> 0 (dP/dtheta ~ theta^0.8 at the fold) and near the end of the
-symmetric family at large theta. a = 0 is the uniform theta axis.
+      t = (theta - theta_min)/W = (1 - m) v + m v^2,   W = theta_max - theta_min,
+      phi = theta_min + W (1 + (y + a y^3)/(1 + a))/2,  y = 2 v - 1,
+      m = ``theta_quad``, a = ``theta_stretch`` (``_tmap``)
+theta is a polynomial of phi, so what is smooth in theta stays smooth in phi. The
+quadratic makes the theta nodes 1/(1 - m) times denser at theta_min than uniform:
+close to rupture the pressure has structure on a scale of a few degrees at
+theta -> 0. The cubic makes them denser at both ends by 1 + 3a relative to the
+middle (the end of the symmetric family at large theta). a = m = 0 is the uniform
+theta axis.
 ``q = 0`` is S = 0 exactly and ``q = 1`` the exact rupture gap S*. The square root
 removes the fold singularity at rupture (S* - S ~ (branch parameter)^2); the
 logarithm of S/sqrt(V) resolves the small-volume boundary layer S ~ sqrt(V)
@@ -290,8 +293,8 @@ def _tmap(tab, theta):
     (a = ``tab.tk``). theta is a polynomial (entire) function of phi, so a function
     smooth in theta stays as smooth in phi. The quadratic makes the nodes 1/(1 - m)
     times denser at theta = t0 than at 1/(1 + m) at t_max: close to rupture P(theta)
-    has structure on a scale of a few degrees above theta = 0 (a singularity at
-    theta < 0, a few degrees away). The cubic puts the nodes closer together at both
+    has structure on a scale of a few degrees above theta = 0 (P - P(0) ~ theta^k with
+    k drifting from 2 at 0.25 deg to 1.65 at 8 deg). The cubic puts the nodes closer together at both
     ends by 1 + 3a relative to the middle (the end of the symmetric family at large
     theta varies fastest). a = m = 0 is the uniform axis phi = theta. Only a square
     root and polynomials, no transcendental function: the S = 0 loops stay
