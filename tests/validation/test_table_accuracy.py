@@ -72,6 +72,22 @@ def test_fresh_points_within_target(tab, fresh):
     assert np.max(np.abs(s / fresh["Sstar"] - 1)) < 2 * tab.err_Sstar_max
 
 
+@pytest.mark.parametrize("V", [1e-8, 1e-4, 0.05])
+def test_small_theta_near_rupture_within_target(tab, solver, V):
+    # close to the fold at theta -> 0, P(theta) has structure on a scale of a few degrees; the
+    # quadratic theta map resolves it (format 6, the cubic map alone, gave 1.1e-4 at q = 0.98)
+    from pendular.bridge import profile
+
+    th = np.radians(np.linspace(0.1, 10.0, 34))
+    for q in (0.95, 0.98):
+        sstar = np.array([profile.rupture_nb(V, t)[7] for t in th])
+        S = T.gap_from_q(q, V, sstar)
+        exact = np.array([solver.sliding(V, s, t, -1.0, 0.0) for s, t in zip(S, th)])
+        assert np.all(exact[:, 0] == 0)
+        P, _ = T.sliding(tab, V, S, th)
+        assert p_err(P, exact[:, 1], V, S).max() < P_TARGET, (V, q)
+
+
 def test_pinned_inversion_vs_exact_pinned_solver(tab, solver, fresh):
     from pendular.bridge import profile
 
