@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pendular.backends import numba_kernels as k
-from pendular.bridge.fastpath import pressure_args
+from pendular.bridge.fastpath import pressure_args, state_args
 
 _NONE = np.zeros(1, np.int32)      # stand-in incidence for kernels that ignore it (mean field)
 
@@ -61,8 +61,8 @@ class NumbaBackend:
     def commit(self, tab, net, V0, D, cD, beta, theta, mode, theta_r, theta_a, P, fast=None):
         """V0 += cD D and return-mapped (beta, theta, mode, P) in place; returns failure count."""
         if fast is not None:
-            return int(k.commit_fast(fast, tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
-                                     float(theta_r), float(theta_a), P))
+            return int(k.commit_fast(*state_args(fast), tab, V0, D, float(cD), net.S, net.xi, beta,
+                                     theta, mode, float(theta_r), float(theta_a), P))
         return int(k.commit(tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
                             float(theta_r), float(theta_a), P))
 
@@ -129,7 +129,7 @@ class NumbaBackend:
         else:
             a, b, nb, Cs = net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance
         if fast is not None:
-            v, i, c = k.stiffness_fast(fast, model, tab, V0, net.S, net.xi, beta, theta,
+            v, i, c = k.stiffness_fast(*pressure_args(fast), model, tab, V0, net.S, net.xi, beta, theta,
                                        float(theta_r), float(theta_a), P0, a, b, nb, Cs, float(rel))
         else:
             v, i, c = k.stiffness(model, tab, V0, net.S, net.xi, beta, theta, float(theta_r),

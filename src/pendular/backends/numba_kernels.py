@@ -21,7 +21,7 @@ from numba import prange
 
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
-from pendular.bridge.fastpath import fast_pressure, fast_trial, outside
+from pendular.bridge.fastpath import fast_pressure, fast_state, outside
 from pendular.hysteresis import initial_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
@@ -201,6 +201,37 @@ def stage(model, bead_a, bead_b, nb, C, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu
     return _first_bad(bad, code)
 
 
+@jit
+def _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta, theta, theta_r, theta_a, P0,
+                     bead_a, bead_b, nb, C, sC, rel):
+    """General-path stiffness of bridges lo..hi-1: (max_i w_i |dP/dV|_i, first failing or -1, code)."""
+    mx = 0.0
+    for i in range(lo, hi):
+        v = V0[i]
+        dv = rel * v
+        s_ = S[i * sS]
+        x_ = xi[i * sX]
+        _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+        _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+        # One-sided only at the V_max edge of the table; a neighbour volume beyond
+        # the rupture gap means the bridge is at its rupture point: report it
+        # (with its index) so the caller can rupture it instead of shrinking steps.
+        if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
+            return mx, i, FAIL_TABLE
+        up = abs(pp - P0[i]) if st1 == 0 else 0.0
+        dn = abs(P0[i] - pm) if st2 == 0 else 0.0
+        k = max(up, dn) / dv
+        if model == 0:
+            a = bead_a[i]
+            b = bead_b[i]
+            k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+        if not np.isfinite(k):
+            return mx, i, FAIL_NONFINITE
+        if k > mx:
+            mx = k
+    return mx, -1, FAIL_NONE
+
+
 @pjit
 def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b, nb, C, rel):
     """max_i w_i |dP/dV|_i over bridges, the local Lipschitz constant of the trial pressure.
@@ -221,36 +252,9 @@ def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, 
     bad = np.full(nch, -1, np.int64)
     code = np.zeros(nch, np.int64)
     for c in prange(nch):
-        mx = 0.0
-        for i in range(c * size, min(n, (c + 1) * size)):
-            v = V0[i]
-            dv = rel * v
-            s_ = S[i * sS]
-            x_ = xi[i * sX]
-            _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            # One-sided only at the V_max edge of the table; a neighbour volume beyond
-            # the rupture gap means the bridge is at its rupture point: report it
-            # (with its index) so the caller can rupture it instead of shrinking steps.
-            if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
-                bad[c] = i
-                code[c] = FAIL_TABLE
-                break
-            # at a table edge (V_max) only the inward difference exists
-            up = abs(pp - P0[i]) if st1 == 0 else 0.0
-            dn = abs(P0[i] - pm) if st2 == 0 else 0.0
-            k = max(up, dn) / dv
-            if model == 0:
-                a = bead_a[i]
-                b = bead_b[i]
-                k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
-            if not np.isfinite(k):
-                bad[c] = i
-                code[c] = FAIL_NONFINITE
-                break
-            if k > mx:
-                mx = k
-        part[c] = mx
+        part[c], bad[c], code[c] = _stiffness_chunk(model, tab, c * size, min(n, (c + 1) * size), V0,
+                                                    S, sS, xi, sX, beta, theta, theta_r, theta_a, P0,
+                                                    bead_a, bead_b, nb, C, sC, rel)
     i, cd = _first_bad(bad, code)
     return part.max(), i, cd
 
@@ -304,14 +308,6 @@ def initial_states(tab, V, S, xi, theta, beta_out, P_out):
 # Same kernels as above with the per-bridge trial taken from the resampled run tables ``ft``;
 # a bridge the fast path cannot handle (V outside (0, V_max]) goes through the general
 # trial_state on ``tab``, so failures and their codes are those of the general path.
-
-
-@jit
-def _trial_fast(ft, tab, v, S, xi, beta_old, theta_old, theta_r, theta_a):
-    md, b, th, p, st = fast_trial(ft, v, beta_old)
-    if st == 0:
-        return md, b, th, p, 0
-    return trial_state(tab, v, S, xi, beta_old, theta_old, theta_r, theta_a)
 
 
 @jit
@@ -387,76 +383,105 @@ def _outside_chunks(V0, D, cD, V_max, nch, size):
 
 
 @pjit
-def commit_fast(ft, tab, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P):
-    """:func:`commit` through the fast path ``ft``; returns the number of failures (0)."""
+def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V0, D, cD, S, xi,
+                beta, theta, mode, theta_r, theta_a, P):
+    """:func:`commit` through the fast path (its tables as ``fastpath.state_args``); returns 0.
+
+    Chunks with a volume outside the fast path's range take the general trial
+    (as in :func:`trial_pressures_fast`, so both agree); the others run the
+    branch-free, vectorised :func:`fastpath.fast_state`.
+    """
     n = V0.shape[0]
     sS = 1 if S.shape[0] > 1 else 0
     sX = 1 if xi.shape[0] > 1 else 0
     nch, size = _nchunks(n)
+    slow = _outside_chunks(V0, D, cD, V_max, nch, size)
     nbad = np.zeros(nch, np.int64)
     for c in prange(nch):
-        for i in range(c * size, min(n, (c + 1) * size)):
-            v = V0[i] + cD * D[i]
-            md, b, th, p, st = _trial_fast(ft, tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                           theta_r, theta_a)
-            if st != 0:
-                nbad[c] += 1
-            V0[i] = v
-            beta[i] = b
-            theta[i] = th
-            mode[i] = md
-            P[i] = p
+        lo = c * size
+        hi = min(n, (c + 1) * size)
+        if slow[c] != 0:
+            for i in range(lo, hi):
+                v = V0[i] + cD * D[i]
+                md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                               theta_r, theta_a)
+                nbad[c] += 1 if st != 0 else 0
+                V0[i] = v
+                beta[i] = b
+                theta[i] = th
+                mode[i] = md
+                P[i] = p
+        else:
+            for i in range(lo, hi):
+                v = V0[i] + cD * D[i]
+                md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a,
+                                          v, beta[i])
+                V0[i] = v
+                beta[i] = b
+                theta[i] = th
+                mode[i] = md
+                P[i] = p
     return nbad.sum()
 
 
+_BLOCK = 512
+
+
 @pjit
-def stiffness_fast(ft, model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b,
-                   nb, C, rel):
-    """:func:`stiffness` through the fast path ``ft``: (value, first failing bridge or -1, code)."""
+def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, theta, theta_r,
+                   theta_a, P0, bead_a, bead_b, nb, C, rel):
+    """:func:`stiffness` through the fast path (tables as ``fastpath.pressure_args``).
+
+    Same bound; the three trial pressures per bridge (V0 and V0 (1 +- rel), the
+    centre from the same fast trial so that a table-error-sized offset of P0 is
+    not divided by dV) come from the vectorised :func:`fastpath.fast_pressure`,
+    written per block of bridges to a small buffer whose maximum is then taken
+    (a reduction inside the loop stops LLVM from vectorising it). Chunks with a
+    volume outside the fast path's range use the general path.
+    Returns (value, first failing bridge or -1, code).
+    """
     n = V0.shape[0]
     sS = 1 if S.shape[0] > 1 else 0
     sX = 1 if xi.shape[0] > 1 else 0
     sC = 1 if C.shape[0] > 1 else 0
     nch, size = _nchunks(n)
+    slow = _outside_chunks(V0, V0, rel, V_max, nch, size)   # V0 (1 + rel) <= V_max
     part = np.zeros(nch)
     bad = np.full(nch, -1, np.int64)
     code = np.zeros(nch, np.int64)
     for c in prange(nch):
+        lo = c * size
+        hi = min(n, (c + 1) * size)
+        if slow[c] != 0:
+            part[c], bad[c], code[c] = _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta,
+                                                        theta, theta_r, theta_a, P0, bead_a, bead_b,
+                                                        nb, C, sC, rel)
+            continue
+        buf = np.empty(_BLOCK)
         mx = 0.0
-        for i in range(c * size, min(n, (c + 1) * size)):
-            v = V0[i]
-            dv = rel * v
-            s_ = S[i * sS]
-            x_ = xi[i * sX]
-            _, _, _, pp, st1 = _trial_fast(ft, tab, v + dv, s_, x_, beta[i], theta[i], theta_r,
-                                           theta_a)
-            _, _, _, pm, st2 = _trial_fast(ft, tab, v - dv, s_, x_, beta[i], theta[i], theta_r,
-                                           theta_a)
-            # One-sided only at the V_max edge of the table; a neighbour volume beyond
-            # the rupture gap means the bridge is at its rupture point: report it
-            # (with its index) so the caller can rupture it instead of shrinking steps.
-            if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
-                bad[c] = i
-                code[c] = FAIL_TABLE
-                break
-            # centre from the same (fast) trial: P0 may come from the general path (initial
-            # state), and a table-error-sized offset divided by dv would inflate the bound
-            _, _, _, p0, st0 = _trial_fast(ft, tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            if st0 != 0:
-                p0 = P0[i]
-            up = abs(pp - p0) if st1 == 0 else 0.0
-            dn = abs(p0 - pm) if st2 == 0 else 0.0
-            k = max(up, dn) / dv
+        for b0 in range(lo, hi, _BLOCK):
+            m = min(_BLOCK, hi - b0)
+            for j in range(m):
+                i = b0 + j
+                v = V0[i]
+                dv = rel * v
+                bo = beta[i]
+                pp = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v + dv, bo)
+                pm = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v - dv, bo)
+                p0 = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v, bo)
+                buf[j] = max(abs(pp - p0), abs(p0 - pm)) / dv
             if model == 0:
-                a = bead_a[i]
-                b = bead_b[i]
-                k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
-            if not np.isfinite(k):
-                bad[c] = i
-                code[c] = FAIL_NONFINITE
-                break
-            if k > mx:
-                mx = k
+                for j in range(m):
+                    a = bead_a[b0 + j]
+                    b = bead_b[b0 + j]
+                    buf[j] *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+            for j in range(m):
+                k = buf[j]
+                if not np.isfinite(k) and bad[c] < 0:
+                    bad[c] = b0 + j
+                    code[c] = FAIL_NONFINITE
+                if k > mx:
+                    mx = k
         part[c] = mx
     i, cd = _first_bad(bad, code)
     return part.max(), i, cd

@@ -48,8 +48,8 @@ from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.errors import DomainError, check_range
 
-__all__ = ["FastPath", "build_fast_path", "eligible", "fast_trial", "fast_pressure", "outside",
-           "pressure_args",
+__all__ = ["FastPath", "build_fast_path", "eligible", "fast_trial", "fast_pressure", "fast_state",
+           "outside", "pressure_args", "state_args",
            "fast_trial_np", "FAST_OK", "FAST_OUTSIDE"]
 
 #: Like ``pendular._jit.jit`` but inlined at the numba-IR level into the prange kernels: as
@@ -246,38 +246,55 @@ def outside(V, V_max):
     return 0 if (V > 0.0) & (V <= V_max) else 1
 
 
+def state_args(ft: FastPath) -> tuple:
+    """The arguments (G, Tp, Tt, 1/h_u, 1/h_s, V_max, theta_r, theta_a) of :func:`fast_state`."""
+    return ft.G, ft.Tp, ft.Tt, 1.0 / ft.h_u, 1.0 / ft.h_s, ft.V_max, ft.theta_r, ft.theta_a
+
+
+@_inline
+def fast_state(G, Tp, Tt, inv_h_u, inv_h_s, V_max, theta_r, theta_a, V, beta_old):
+    """Return-mapped (mode, beta [rad], theta [rad], P [gamma/R0]) at volume V from beta_old.
+
+    For V in (0, V_max] only (clamped, not reported: see :func:`fast_pressure`
+    for why the range check is the caller's). Branch-free on purpose: sigma is
+    clamped to [0, 1] and the 2-D lookup is done for every mode, because its
+    sigma = 0 / 1 node columns *are* the sliding bridges at theta_a / theta_r
+    (Lagrange weights are exactly (1, 0, 0, 0) / (0, 0, 0, 1) there); the mode
+    is random from bridge to bridge, and a branch per mode was mispredicted so
+    often that the loop ran latency-bound (measured ~2x slower).
+    """
+    v = min(max(V, 1e-300), V_max)
+    sv = math.sqrt(v)
+    u = math.sqrt(sv)
+    ba, br, k, t = _bounds(G, inv_h_u, u)
+    sig = _sigma(ba, br, beta_old)
+    j, r = _locate(sig, inv_h_s, Tp.shape[1])
+    v0, v1, v2, v3 = _w(r)
+    ph = _plane(Tp, k, t, j, v0, v1, v2, v3)
+    th = _plane(Tt, k, t, j, v0, v1, v2, v3)
+    adv = ba >= beta_old
+    rec = (br <= beta_old) & (ba < beta_old)
+    mode = 1 if adv else (-1 if rec else 0)
+    beta = ba if adv else (br if rec else beta_old)
+    # sliding: the bound itself (the weights sum to 1 only to round-off); pinned: the
+    # interpolated angle, which may overshoot a bound by the interpolation error
+    th = theta_a if adv else (theta_r if rec else min(max(th, theta_r), theta_a))
+    return mode, beta, th, ph * (_P_FAC / sv)
+
+
 @_inline
 def fast_trial(ft, V, beta_old):
     """Return mapping of one bridge at volume V [R0^3] from its committed beta_old [rad].
 
     Same rules and outputs as :func:`pendular.hysteresis.trial_state` at S = 0,
     xi = 1: (mode, beta, theta, P [gamma/R0], status); status FAST_OUTSIDE (V not
-    in (0, V_max]) means: use the general path.
-
-    Branch-free on purpose: sigma is clamped to [0, 1] and the 2-D lookup is done for
-    every mode, because its sigma = 0 / 1 node columns *are* the sliding bridges at
-    theta_a / theta_r (Lagrange weights are exactly (1, 0, 0, 0) / (0, 0, 0, 1) there).
-    With the mode random from bridge to bridge, a branch per mode was mispredicted so
-    often that the loop ran latency-bound (measured ~2x slower).
+    in (0, V_max]) means: use the general path. :func:`fast_state` with the check.
     """
     if not (V > 0.0) or not (V <= ft.V_max):
         return 0, 0.0, 0.0, 0.0, FAST_OUTSIDE
-    sv = math.sqrt(V)
-    u = math.sqrt(sv)
-    ba, br, k, t = _bounds(ft.G, 1.0 / ft.h_u, u)
-    sig = _sigma(ba, br, beta_old)
-    j, r = _locate(sig, 1.0 / ft.h_s, ft.Tp.shape[1])
-    v0, v1, v2, v3 = _w(r)
-    ph = _plane(ft.Tp, k, t, j, v0, v1, v2, v3)
-    th = _plane(ft.Tt, k, t, j, v0, v1, v2, v3)
-    adv = ba >= beta_old
-    rec = (not adv) and br <= beta_old
-    mode = 1 if adv else (-1 if rec else 0)
-    beta = ba if adv else (br if rec else beta_old)
-    # sliding: the bound itself (the weights sum to 1 only to round-off); pinned: the
-    # interpolated angle, which may overshoot a bound by the interpolation error
-    th = ft.theta_a if adv else (ft.theta_r if rec else min(max(th, ft.theta_r), ft.theta_a))
-    return mode, beta, th, ph * (_P_FAC / sv), FAST_OK
+    mode, beta, th, P = fast_state(ft.G, ft.Tp, ft.Tt, 1.0 / ft.h_u, 1.0 / ft.h_s, ft.V_max,
+                                   ft.theta_r, ft.theta_a, V, beta_old)
+    return mode, beta, th, P, FAST_OK
 
 
 def _locate_np(x, h, n):
