@@ -396,23 +396,9 @@ def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V
     sX = 1 if xi.shape[0] > 1 else 0
     nch, size = _nchunks(n)
     slow = _outside_chunks(V0, D, cD, V_max, nch, size)
-    nbad = np.zeros(nch, np.int64)
     for c in prange(nch):
-        lo = c * size
-        hi = min(n, (c + 1) * size)
-        if slow[c] != 0:
-            for i in range(lo, hi):
-                v = V0[i] + cD * D[i]
-                md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                               theta_r, theta_a)
-                nbad[c] += 1 if st != 0 else 0
-                V0[i] = v
-                beta[i] = b
-                theta[i] = th
-                mode[i] = md
-                P[i] = p
-        else:
-            for i in range(lo, hi):
+        if slow[c] == 0:
+            for i in range(c * size, min(n, (c + 1) * size)):
                 v = V0[i] + cD * D[i]
                 md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a,
                                           v, beta[i])
@@ -421,7 +407,24 @@ def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V
                 theta[i] = th
                 mode[i] = md
                 P[i] = p
-    return nbad.sum()
+    if not slow.any():
+        return 0
+    # a separate loop: the general path (a tuple of tables) in the loop above stopped LLVM
+    # from vectorising it (numba then drops its no-alias guarantee; measured 2x slower)
+    nbad = 0
+    for c in range(nch):
+        if slow[c] != 0:
+            for i in range(c * size, min(n, (c + 1) * size)):
+                v = V0[i] + cD * D[i]
+                md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                               theta_r, theta_a)
+                nbad += 1 if st != 0 else 0
+                V0[i] = v
+                beta[i] = b
+                theta[i] = th
+                mode[i] = md
+                P[i] = p
+    return nbad
 
 
 _BLOCK = 512
