@@ -18,15 +18,20 @@ beta = beta_ref (1 + u c_hat), beta_ref = (2/pi)^(1/4) u, and below V_min the
 table continues both as quadratics in u (docs/DESIGN.md), so g and p_hat are
 smooth in u down to V -> 0 and u costs two square roots instead of a logarithm.
 
-Why linear in u and cubic in sigma: the hot loops are vectorised by LLVM
+Why linear in u and quadratic in sigma: the hot loops are vectorised by LLVM
 (AVX2/AVX-512 gathers), and each table entry a bridge reads is one gather lane,
-so the cost of a lookup is its number of entries. A cubic in u read 8 entries
-of G and 16 of T per bridge; linear in u reads 4 + 8, and its O(h_u^2) error is
-made negligible by a fine u grid (default 4096 nodes, h_u = 2.4e-4 for V_max =
-1: the resampling adds < 1e-7 to the table's own S = 0 error, measured in
-``tests/unit/bridge/test_fastpath.py``) while G and the pressure plane of T
-(0.7 MB) still fit in L2. Theta and p_hat are stored as separate planes, so the
-pressure-only lookup of a stage touches only the pressure plane.
+so the cost of a lookup is its number of entries. A cubic in u and sigma read
+8 entries of G and 16 of T per bridge; linear in u and quadratic in sigma read
+4 + 6, and fine grids make up for the lower orders (default 2048 u-nodes,
+h_u = 4.9e-4 for V_max = 1, and 65 sigma-nodes; the pressure plane is 1.1 MB,
+in L2): measured against the reference return mapping the resampled trial is
+within 4e-6 in P, below the table's own S = 0 error (``tests/unit/bridge/
+test_fastpath.py``), where a cubic on 17 sigma-nodes was within 7e-6. The
+3-point stencils start at the node below (not centred), so P stays continuous
+where a bridge moves from one stencil to the next (a jump there would be
+divided by dV in the stiffness bound). Theta and p_hat are separate planes, so
+the pressure-only lookup of a stage touches only the pressure plane. About 25 %
+faster than cubic in sigma on one core, and 2.5x the cubic-in-u version.
 
 The sliding and pinned tables share the u nodes and the pinned edges sigma =
 0, 1 are the sliding values, so P is continuous across mode switches exactly.
@@ -43,7 +48,6 @@ import numba
 import numpy as np
 from numba import prange
 
-from pendular.bridge._interp import weights as _w  # cubic Lagrange weights, one definition
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.errors import DomainError, check_range
@@ -123,7 +127,7 @@ def _build_pinned(tab, u, V, G, sig, theta_r, theta_a, T, status):
             guess = th
 
 
-def build_fast_path(tab, theta_r, theta_a, *, n_u=4096, n_s=17) -> FastPath:
+def build_fast_path(tab, theta_r, theta_a, *, n_u=2048, n_s=65) -> FastPath:
     """Resample the table's S = 0 trial functions for one (theta_r, theta_a) [rad].
 
     n_u nodes in u = V^(1/4) on [0, V_max^(1/4)], n_s nodes in sigma on [0, 1].
@@ -133,7 +137,7 @@ def build_fast_path(tab, theta_r, theta_a, *, n_u=4096, n_s=17) -> FastPath:
     check_range("theta_r", theta_r, tab.t0, tab.t_max, unit="rad")
     check_range("theta_a", theta_a, theta_r, tab.t_max, unit="rad")
     check_range("n_u", n_u, 8, 1e6)
-    check_range("n_s", n_s, 4, 1e4)
+    check_range("n_s", n_s, 3, 1e4)
     n_u, n_s = int(n_u), int(n_s)
     V_max = math.exp(tab.x_max)
     h_u = V_max ** 0.25 / (n_u - 1)
@@ -167,18 +171,6 @@ def build_fast_path(tab, theta_r, theta_a, *, n_u=4096, n_s=17) -> FastPath:
 
 
 @_inline
-def _locate(x, inv_h, n):
-    """Cubic stencil start s in [0, n-4] and local coordinate t = x/h - s (uniform grid from 0)."""
-    t = x * inv_h      # a multiply: a division here sits on the loop's latency chain
-    s = int(t) - 1
-    if s < 0:
-        s = 0
-    if s > n - 4:
-        s = n - 4
-    return s, t - s
-
-
-@_inline
 def _cell(x, inv_h, n):
     """Linear cell k in [0, n-2] and local coordinate t = x/h - k (uniform grid from 0)."""
     t = x * inv_h
@@ -204,10 +196,24 @@ def _sigma(ba, br, beta_old):
 
 
 @_inline
-def _plane(A, k, t, j, v0, v1, v2, v3):
-    """Linear in u (rows k, k+1), cubic in sigma (columns j..j+3) of a (n_u, n_s) plane."""
-    a0 = v0 * A[k, j] + v1 * A[k, j + 1] + v2 * A[k, j + 2] + v3 * A[k, j + 3]
-    a1 = v0 * A[k + 1, j] + v1 * A[k + 1, j + 1] + v2 * A[k + 1, j + 2] + v3 * A[k + 1, j + 3]
+def _locate3(x, inv_h, n):
+    """Quadratic stencil start j = floor(x/h) in [0, n-3] and local coordinate r = x/h - j in [0, 2]."""
+    y = x * inv_h
+    j = min(int(y), n - 3)
+    return j, y - j
+
+
+@_inline
+def _w3(r):
+    """Lagrange weights of nodes 0, 1, 2 at local coordinate r."""
+    return 0.5 * (r - 1.0) * (r - 2.0), r * (2.0 - r), 0.5 * r * (r - 1.0)
+
+
+@_inline
+def _plane(A, k, t, j, v0, v1, v2):
+    """Linear in u (rows k, k+1), quadratic in sigma (columns j..j+2) of a (n_u, n_s) plane."""
+    a0 = v0 * A[k, j] + v1 * A[k, j + 1] + v2 * A[k, j + 2]
+    a1 = v0 * A[k + 1, j] + v1 * A[k + 1, j + 1] + v2 * A[k + 1, j + 2]
     return a0 + t * (a1 - a0)
 
 
@@ -235,9 +241,9 @@ def fast_pressure(G, Tp, inv_h_u, inv_h_s, V_max, V, beta_old):
     u = math.sqrt(sv)
     ba, br, k, t = _bounds(G, inv_h_u, u)
     sig = _sigma(ba, br, beta_old)
-    j, r = _locate(sig, inv_h_s, Tp.shape[1])
-    v0, v1, v2, v3 = _w(r)
-    return _plane(Tp, k, t, j, v0, v1, v2, v3) * (_P_FAC / sv)
+    j, r = _locate3(sig, inv_h_s, Tp.shape[1])
+    v0, v1, v2 = _w3(r)
+    return _plane(Tp, k, t, j, v0, v1, v2) * (_P_FAC / sv)
 
 
 @_inline
@@ -259,7 +265,7 @@ def fast_state(G, Tp, Tt, inv_h_u, inv_h_s, V_max, theta_r, theta_a, V, beta_old
     for why the range check is the caller's). Branch-free on purpose: sigma is
     clamped to [0, 1] and the 2-D lookup is done for every mode, because its
     sigma = 0 / 1 node columns *are* the sliding bridges at theta_a / theta_r
-    (Lagrange weights are exactly (1, 0, 0, 0) / (0, 0, 0, 1) there); the mode
+    (the Lagrange weights are exactly (1, 0, 0) / (0, 0, 1) there); the mode
     is random from bridge to bridge, and a branch per mode was mispredicted so
     often that the loop ran latency-bound (measured ~2x slower).
     """
@@ -268,10 +274,10 @@ def fast_state(G, Tp, Tt, inv_h_u, inv_h_s, V_max, theta_r, theta_a, V, beta_old
     u = math.sqrt(sv)
     ba, br, k, t = _bounds(G, inv_h_u, u)
     sig = _sigma(ba, br, beta_old)
-    j, r = _locate(sig, inv_h_s, Tp.shape[1])
-    v0, v1, v2, v3 = _w(r)
-    ph = _plane(Tp, k, t, j, v0, v1, v2, v3)
-    th = _plane(Tt, k, t, j, v0, v1, v2, v3)
+    j, r = _locate3(sig, inv_h_s, Tp.shape[1])
+    v0, v1, v2 = _w3(r)
+    ph = _plane(Tp, k, t, j, v0, v1, v2)
+    th = _plane(Tt, k, t, j, v0, v1, v2)
     adv = ba >= beta_old
     rec = (br <= beta_old) & (ba < beta_old)
     mode = 1 if adv else (-1 if rec else 0)
@@ -297,17 +303,6 @@ def fast_trial(ft, V, beta_old):
     return mode, beta, th, P, FAST_OK
 
 
-def _locate_np(x, h, n):
-    t = x / h
-    s = np.clip(np.floor(t).astype(np.int64) - 1, 0, n - 4)
-    return s, t - s
-
-
-def _w_np(t):
-    a, b, c, d = t, t - 1.0, t - 2.0, t - 3.0
-    return np.stack([-b * c * d / 6.0, a * c * d / 2.0, -a * b * d / 2.0, a * b * c / 6.0])
-
-
 def _cell_np(x, h, n):
     t = x / h
     k = np.minimum(np.floor(t).astype(np.int64), n - 2)
@@ -328,9 +323,11 @@ def fast_trial_np(ft: FastPath, V, beta_old):
     with np.errstate(invalid="ignore", divide="ignore"):
         sig = np.where(den > 0.0, (beta_old - ba) / np.where(den > 0.0, den, 1.0), 0.0)
     sig = np.clip(sig, 0.0, 1.0)
-    j, r = _locate_np(sig, ft.h_s, ft.Tp.shape[1])
-    v = _w_np(r)                                              # (4, n)
-    cols = j[None, :] + np.arange(4)[:, None]                 # (4, n)
+    y = sig / ft.h_s
+    j = np.minimum(np.floor(y).astype(np.int64), ft.Tp.shape[1] - 3)
+    r = y - j
+    v = np.stack([0.5 * (r - 1.0) * (r - 2.0), r * (2.0 - r), 0.5 * r * (r - 1.0)])   # (3, n)
+    cols = j[None, :] + np.arange(3)[:, None]                 # (3, n)
 
     def plane(A):
         a0 = np.einsum("bn,bn->n", v, A[k[None, :], cols])
