@@ -396,34 +396,44 @@ def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V
     sX = 1 if xi.shape[0] > 1 else 0
     nch, size = _nchunks(n)
     slow = _outside_chunks(V0, D, cD, V_max, nch, size)
-    for c in prange(nch):
-        if slow[c] == 0:
-            for i in range(c * size, min(n, (c + 1) * size)):
-                v = V0[i] + cD * D[i]
-                md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a,
-                                          v, beta[i])
-                V0[i] = v
-                beta[i] = b
-                theta[i] = th
-                mode[i] = md
-                P[i] = p
-    if not slow.any():
-        return 0
-    # a separate loop: the general path (a tuple of tables) in the loop above stopped LLVM
-    # from vectorising it (numba then drops its no-alias guarantee; measured 2x slower)
-    nbad = 0
+    # the committed angles of chunks the general path must redo (rare), before the flat loop
+    # below overwrites them; a flat prange over all bridges is what LLVM vectorises (chunked
+    # loops with a per-chunk branch ran ~1.7x slower)
+    nslow = 0
+    for c in range(nch):
+        nslow += 1 if slow[c] != 0 else 0
+    keep_beta = np.empty(nslow * size)
+    keep_theta = np.empty(nslow * size)
+    m = 0
     for c in range(nch):
         if slow[c] != 0:
             for i in range(c * size, min(n, (c + 1) * size)):
-                v = V0[i] + cD * D[i]
-                md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                               theta_r, theta_a)
+                keep_beta[m * size + i - c * size] = beta[i]
+                keep_theta[m * size + i - c * size] = theta[i]
+            m += 1
+    for i in prange(n):
+        v = V0[i] + cD * D[i]
+        md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, v,
+                                  beta[i])
+        V0[i] = v
+        beta[i] = b
+        theta[i] = th
+        mode[i] = md
+        P[i] = p
+    nbad = 0
+    m = 0
+    for c in range(nch):
+        if slow[c] != 0:
+            for i in range(c * size, min(n, (c + 1) * size)):
+                md, b, th, p, st = trial_state(tab, V0[i], S[i * sS], xi[i * sX],
+                                               keep_beta[m * size + i - c * size],
+                                               keep_theta[m * size + i - c * size], theta_r, theta_a)
                 nbad += 1 if st != 0 else 0
-                V0[i] = v
                 beta[i] = b
                 theta[i] = th
                 mode[i] = md
                 P[i] = p
+            m += 1
     return nbad
 
 

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from pendular import hysteresis as hy
 from pendular.backends import numba_kernels as k
 from pendular.backends.numba_backend import NumbaBackend
 from pendular.bridge import fastpath as fp
@@ -107,6 +108,19 @@ def test_vectorised_commit_and_stiffness_match_the_scalar_return_mapping(tab, ft
     np.testing.assert_allclose(beta[fast], ref[fast, 1], rtol=1e-14)
     np.testing.assert_allclose(theta[fast], ref[fast, 2], rtol=1e-14)
     np.testing.assert_allclose(P[fast], ref[fast, 3], rtol=1e-14)
+    # a chunk with a volume the fast path cannot take is committed by the general path from the
+    # old state (here it fails for that bridge, beyond V_max, and counts it)
+    V2, b2, th2, m2, P2 = st.V.copy(), st.beta.copy(), st.theta.copy(), st.mode.copy(), st.P.copy()
+    D2 = D.copy()
+    D2[9] = 2.0
+    assert k.commit_fast(*fp.state_args(ft), tab, V2, D2, 1.0, net.S, net.xi, b2, th2, m2, TR, TA,
+                         P2) == 1
+    size = k._nchunks(net.n_bridges)[1]
+    lo = (9 // size) * size
+    for i in (lo, lo + 1, 9 + 1):
+        md, bb, tt, pp, stt = hy.trial_state(tab, st.V[i] + D[i], 0.0, 1.0, st.beta[i], st.theta[i],
+                                             TR, TA)
+        assert stt == 0 and (m2[i], b2[i], th2[i], P2[i]) == (md, bb, tt, pp)
     # the stiffness bound of the fast path against the general path's (table-error level apart)
     be_fast, be_gen = NumbaBackend(), NumbaBackend(fast_path=False)
     args = (0, tab, net, V, beta, theta, TR, TA, P, 1e-6)
