@@ -44,7 +44,8 @@ def p_err(P, P_exact, V, S):
                    "theta ~ 65-80 deg, V > 0.05 (up to 6.7e-4 here, 4.8e-3 at other seeds; O(h), S* itself is not "
                    "smooth there), and within ~1e-3 of S* anywhere (2.5e-4 at q = 0.996, theta = 4 deg): a relative "
                    "error d of the interpolated S* gives a P error ~ sqrt(d) at the fold (2.4e-6 in S* -> 2.5e-4 in P). "
-                   "The theta < 10 deg error at q > 0.9 away from that is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
+                   "The target holds for q <= 0.99 outside theta > 60 deg & V > 0.02 (max 7.2e-5); the theta < 10 deg, "
+                   "q > 0.9 error away from the fold is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
 def test_stored_error_meets_target_everywhere(tab):
     assert tab.n_check >= 1000
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]
@@ -61,10 +62,11 @@ def test_fresh_points_within_target(tab, fresh):
     sstar = fresh["Sstar"]
     q = np.where(S > 0, 1 - np.sqrt(np.clip(1 - np.log1p(S / np.sqrt(V)) / np.log1p(sstar / np.sqrt(V)), 0, 1)), 0)
     # the documented sub-domain of the 1e-4 target: all theta (the quadratic theta map resolves
-    # theta -> 0), away from the fold and outside the corner where S*(V, theta) has its kink
-    corner = (th > math.radians(65)) & (V > 0.05)
-    inner = (q <= 0.9) & ~corner
-    assert inner.mean() > 0.75 and (inner & (th < math.radians(10))).any()
+    # theta -> 0), q <= 0.99 (closer to the fold the S* interpolation error d costs ~sqrt(d) in P)
+    # and outside the corner where S*(V, theta) has its kink
+    corner = (th > math.radians(60)) & (V > 0.02)
+    inner = (q <= 0.99) & ~corner
+    assert inner.mean() > 0.9 and (inner & (th < math.radians(10)) & (q > 0.9)).any()
     assert p_err(P, fresh["P"], V, S)[inner].max() < P_TARGET
     # the build measured beta on other points; fresh points must not be far worse
     assert np.max(np.abs(beta / fresh["beta"] - 1)) < 2 * tab.err_beta_max

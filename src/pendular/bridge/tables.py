@@ -186,7 +186,7 @@ class TableSpec:
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=128, nq=48, ntheta=128, n_check=3000),
+    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
