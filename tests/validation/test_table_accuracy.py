@@ -42,10 +42,10 @@ def p_err(P, P_exact, V, S):
 @pytest.mark.xfail(strict=False, reason="measured 2026-12-15 (format 7, 64x32x64, theta_stretch 0.3, theta_quad 0.5): "
                    "max P error 6.7e-4, rms 2.1e-5, 0.2 % of 2000 points above 1e-4. Left: the kink of S*(V, theta) at "
                    "theta ~ 65-80 deg, V > 0.05 (up to 6.7e-4 here, 4.8e-3 at other seeds; O(h), S* itself is not "
-                   "smooth there), and within ~1e-3 of S* anywhere (2.5e-4 at q = 0.996, theta = 4 deg): a relative "
-                   "error d of the interpolated S* gives a P error ~ sqrt(d) at the fold (2.4e-6 in S* -> 2.5e-4 in P). "
-                   "The target holds for q <= 0.99 outside theta > 60 deg & V > 0.02 (max 7.2e-5); the theta < 10 deg, "
-                   "q > 0.9 error away from the fold is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
+                   "smooth there), and within ~1e-3 of S* anywhere (2.5e-4 at q = 0.996, theta = 4 deg): a "
+                   "relative error d of the interpolated S* gives a P error ~ sqrt(d) at the fold (2.4e-6 in S* -> "
+                   "2.5e-4 in P). The target holds for q <= 0.99 outside theta > 60 deg & V > 0.02 (max 7.2e-5); "
+                   "the theta < 10 deg, q > 0.9 error away from the fold is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
 def test_stored_error_meets_target_everywhere(tab):
     assert tab.n_check >= 1000
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]

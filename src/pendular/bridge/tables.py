@@ -293,10 +293,10 @@ def _tmap(tab, theta):
     (a = ``tab.tk``). theta is a polynomial (entire) function of phi, so a function
     smooth in theta stays as smooth in phi. The quadratic makes the nodes 1/(1 - m)
     times denser at theta = t0 than at 1/(1 + m) at t_max: close to rupture P(theta)
-    has structure on a scale of a few degrees above theta = 0 (P - P(0) ~ theta^k with
-    k drifting from 2 at 0.25 deg to 1.65 at 8 deg). The cubic puts the nodes closer together at both
-    ends by 1 + 3a relative to the middle (the end of the symmetric family at large
-    theta varies fastest). a = m = 0 is the uniform axis phi = theta. Only a square
+    has structure on a scale of a few degrees above theta = 0 (P - P(0) ~ theta^k
+    with k drifting from 2 at 0.25 deg to 1.65 at 8 deg). The cubic puts the nodes
+    closer together at both ends by 1 + 3a relative to the middle (the end of the
+    symmetric family at large theta varies fastest). a = m = 0 is the uniform axis phi = theta. Only a square
     root and polynomials, no transcendental function: the S = 0 loops stay
     vectorisable (an exp here cost 40 % of their throughput).
     """
@@ -307,7 +307,7 @@ def _tmap(tab, theta):
     d = math.sqrt(r * r + 4.0 * m * t)
     # root of m v^2 + r v - t = 0; (d - r)/(2m) cancels at small t, but only to an absolute
     # error ~ 1e-16 in v (what the stencil sees), and 0.5/m is loop-invariant (hoisted),
-    # where 2 t/(r + d) costs a division per lookup (15 % of the S = 0 path)
+    # where the cancellation-free 2 t/(r + d) puts a division on every lookup
     v = (d - r) * (0.5 / m) if m > 0.0 else t
     y = 2.0 * v - 1.0
     c = 1.0 / (1.0 + tab.tk)
@@ -650,7 +650,6 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     th, st, pv, px, pt, bx, bt = _pinned_core(tab, V, S, beta, theta_guess)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, 0.0, st
-    x = math.log(V)
     d = _pscale(V, S)
     e = math.sqrt(math.sqrt(V))
     cv = (beta / _beta_ref(V, S) - 1.0) / e
@@ -1029,7 +1028,6 @@ def _make_build_kernels(solver: SolverFns):
     @numba.njit(parallel=True, nogil=True)
     def rupture_grid(V, theta):
         n = V.shape[0]
-        out = np.empty(n)
         res = np.empty((n, 8))
         for i in numba.prange(n):
             o = rupture_nb(V[i], theta[i])
