@@ -121,8 +121,8 @@ class NumbaBackend:
         L, C = _lattice(net)
         scale = 1.0
         if model == 0 and L:
-            # uniform degree w = C (6 - 1) + C (6 - 1): the kernel's unweighted form, scaled
-            model, scale = 1, 10.0 * C
+            # uniform weight w = C 6 + C 6 (BridgeNetwork.spectral_weight): unweighted, scaled
+            model, scale = 1, 12.0 * C
         if model != 0:
             a = b = nb = _NONE
             Cs = np.ones(1)

@@ -202,6 +202,14 @@ def stage(model, bead_a, bead_b, nb, C, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu
 
 
 @jit
+def _weight(C, sC, nb, a, b):
+    """w_i = sum of C_a n_a over the two beads with n_a >= 2 (``BridgeNetwork.spectral_weight``)."""
+    wa = C[a * sC] * nb[a] if nb[a] > 1 else 0.0
+    wb = C[b * sC] * nb[b] if nb[b] > 1 else 0.0
+    return wa + wb
+
+
+@jit
 def _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta, theta, theta_r, theta_a, P0,
                      bead_a, bead_b, nb, C, sC, rel):
     """General-path stiffness of bridges lo..hi-1: (max_i w_i |dP/dV|_i, first failing or -1, code)."""
@@ -224,7 +232,7 @@ def _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta, theta, theta_r
         if model == 0:
             a = bead_a[i]
             b = bead_b[i]
-            k *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+            k *= _weight(C, sC, nb, a, b)
         if not np.isfinite(k):
             return mx, i, FAIL_NONFINITE
         if k > mx:
@@ -234,13 +242,13 @@ def _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta, theta, theta_r
 
 @pjit
 def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b, nb, C, rel):
-    """max_i w_i |dP/dV|_i over bridges, the local Lipschitz constant of the trial pressure.
+    """max_i w_i |dP/dV|_i over bridges, a bound on the spectral radius of the flux Jacobian.
 
     |dP/dV| is the larger of the two one-sided difference quotients at V0 (step
     rel V0), so a kink of the return mapping at the committed state (e.g. the
     steeper pinned branch of an advancing bridge) is covered; at a table edge
-    only the side inside the table is used. w_i is the
-    conductance-weighted degree C_a (n_a - 1) + C_b (n_b - 1) (network) or 1
+    only the side inside the table is used. w_i = sum of C_a n_a over the beads
+    of bridge i with n_a >= 2 (network; ``BridgeNetwork.spectral_weight``) or 1
     (mean field). Returns (value, first failing bridge or -1, code).
     """
     n = V0.shape[0]
@@ -487,7 +495,7 @@ def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, th
                 for j in range(m):
                     a = bead_a[b0 + j]
                     b = bead_b[b0 + j]
-                    buf[j] *= C[a * sC] * (nb[a] - 1) + C[b * sC] * (nb[b] - 1)
+                    buf[j] *= _weight(C, sC, nb, a, b)
             for j in range(m):
                 k = buf[j]
                 if not np.isfinite(k) and bad[c] < 0:

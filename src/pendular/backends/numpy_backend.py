@@ -112,7 +112,7 @@ class NumpyBackend:
         kd = np.where(dn[:, 4] == 0, np.abs(P0 - dn[:, 3]), 0.0)
         kq = np.maximum(ku, kd) / dv
         if model == 0:
-            kq = kq * net.degree()
+            kq = kq * net.spectral_weight()
         if not np.all(np.isfinite(kq)):
             return 0.0, int(np.flatnonzero(~np.isfinite(kq))[0]), FAIL_NONFINITE
         return float(kq.max()), -1, FAIL_NONE

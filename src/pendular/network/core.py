@@ -85,6 +85,21 @@ class BridgeNetwork:
         """<N_c>, the mean number of neighbour bridges per bridge (mean field model)."""
         return float(np.mean(self.neighbour_counts())) if self.n_bridges else 0.0
 
+    def spectral_weight(self) -> np.ndarray:
+        """w_i = sum of C_a n_a over the beads a of bridge i with n_a >= 2, float64 (n,).
+
+        The transport operator is L = diag(w) - B^T C B (B the bead-bridge incidence
+        of the beads with n_a >= 2; a bead with one bridge carries no flux), and
+        B^T C B is positive semi-definite, so the spectral radius of L diag(k) is at
+        most max_i w_i k_i for any k >= 0: the stiffness bound of the integrators.
+        Tighter than Gershgorin's 2 max_i deg_i k_i (12 instead of 20 on the cubic
+        lattice, where 12 C is the exact largest eigenvalue of L).
+        """
+        n = self.bridges_per_bead.astype(np.float64)
+        C = np.broadcast_to(self.conductance, (self.n_beads,))
+        cn = np.where(n >= 2, C * n, 0.0)
+        return cn[self.bead_a] + cn[self.bead_b]
+
     def bond_list(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Explicit bonds (i, j, C_ij), i < j, of the bridge graph; O(sum n_a^2): for tests only.
 
@@ -270,6 +285,12 @@ class CubicLattice:
         if self.conductance.size == 1:
             return np.full(self.n_bridges, 2.0 * (self.BRIDGES_PER_BEAD - 1) * self.conductance[0])
         return self.explicit().degree()
+
+    def spectral_weight(self) -> np.ndarray:
+        """w_i = C_a n_a + C_b n_b (12 C), see :meth:`BridgeNetwork.spectral_weight`."""
+        if self.conductance.size == 1:
+            return np.full(self.n_bridges, 2.0 * self.BRIDGES_PER_BEAD * self.conductance[0])
+        return self.explicit().spectral_weight()
 
     def bond_list(self):
         """Explicit bonds (tests only), see :meth:`BridgeNetwork.bond_list`."""

@@ -13,9 +13,13 @@ sum_a C_a (n_a Sigma_a - n_a Sigma_a)); stages are stored as increments
 D = Y - V_n so the total volume changes only by the round-off of those sums.
 
 Stiffness bound: the Jacobian -L diag(dP/dV) has real non-positive eigenvalues
-(it is similar to -D^1/2 L D^1/2); by Gershgorin's theorem on its columns its
-spectral radius is at most rho = 2 max_i deg_i |dP/dV|_i (network) and
-C <N_c> max_i |dP/dV|_i (mean field: ||I - 11^T/n|| = 1). |dP/dV| is bounded by
+(it is similar to -K^1/2 L K^1/2, K = diag(dP/dV) >= 0). With L = diag(w) -
+B^T C B (bead sums; B^T C B is positive semi-definite) its spectral radius is
+at most rho = max_i w_i |dP/dV|_i, w_i = sum of C_a n_a over the bridge's beads
+(``BridgeNetwork.spectral_weight``: 12 C on the cubic lattice, where 12 C is
+the exact top eigenvalue of L; Gershgorin's 2 deg_i gives 20 C), and
+C <N_c> max_i |dP/dV|_i for the mean field (||I - 11^T/n|| = 1), both times
+``TransportParams.rho_safety`` (1.2) for the change of dP/dV within a step. |dP/dV| is bounded by
 one-sided differences of the trial pressure on both sides of the committed
 volume, so the kink at a mode switch is covered.
 
@@ -80,7 +84,7 @@ class TransportProblem:
         self.model_id = 0 if model == "network" else 1
         self.backend = get_backend("numba" if backend is None else backend)
         self.CNc = params.C_meanfield * network.mean_coordination()
-        self.rho_factor = 2.0 if self.model_id == 0 else self.CNc
+        self.rho_factor = params.rho_safety * (1.0 if self.model_id == 0 else self.CNc)
         self.atol = atol
         self.Sigma = np.zeros(network.n_beads if self.model_id == 0 else 1)
         self.Pbar = 0.0

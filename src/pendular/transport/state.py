@@ -41,6 +41,11 @@ class TransportParams:
     fd_rel : relative volume step of the one-sided differences that bound dP/dV.
     s_max : most stages per step of a stabilised scheme.
     h_max : largest step [T0] (default unlimited; fixed-step convergence studies set it).
+    rho_safety : factor on the stiffness bound rho (>= 1). The bound holds for the Jacobian at
+        the committed state; within a step |dP/dV| of a draining bridge grows (~V^-3/2), and
+        without a margin RKC's stiffest stages are undamped (measured at L = 20: 2105 flux
+        evaluations and 4 rejected steps at 1.0, 1600 and none at 1.2, 1822 at 5/3). 1.2 is
+        the factor Sommeijer, Shampine & Verwer's RKC code puts on its spectral radius estimate.
     """
 
     theta_r: float
@@ -52,6 +57,7 @@ class TransportParams:
     fd_rel: float = 1e-6
     s_max: int = 1000
     h_max: float = float("inf")
+    rho_safety: float = 1.2
 
     def __post_init__(self):
         check_range("theta_r", self.theta_r, 0.0, np.pi / 2, hi_open=True, unit="rad")
@@ -65,6 +71,7 @@ class TransportParams:
         if int(self.s_max) != self.s_max or self.s_max < 2:
             raise ConfigError(f"s_max = {self.s_max!r} is outside the allowed range [2, inf) (integer)")
         check_range("h_max", self.h_max, 0.0, np.inf, lo_open=True, unit="T0")
+        check_range("rho_safety", self.rho_safety, 1.0, 10.0)
 
 
 @dataclass

@@ -120,7 +120,7 @@ def test_numpy_and_numba_kernels_agree(tab, which, packing):
 
 
 def test_stiffness_bound_is_the_analytic_slope(tab):
-    """Advancing bridges: the bound is 2 x degree x the (steeper) pinned slope below V."""
+    """Advancing bridges: the bound is w = C_a n_a + C_b n_b = 12 times the (steeper) pinned slope below V."""
     net = cubic_lattice(3)
     V0 = 0.02
     V = np.full(net.n_bridges, V0)
@@ -139,7 +139,7 @@ def test_stiffness_bound_is_the_analytic_slope(tab):
     slope_sliding = np.cos(TA) * np.sqrt(2 * np.pi) / 2 * V0 ** -1.5
     assert bad == -1
     assert slope_pinned > 1.5 * slope_sliding
-    assert k == pytest.approx(10 * slope_pinned, rel=1e-4)
+    assert k == pytest.approx(12 * slope_pinned, rel=1e-4)
 
 
 def test_failures_are_reported_with_the_bridge_index(tab):

@@ -125,3 +125,35 @@ def test_from_packing_callable_cutoff_and_validation():
         from_packing(X, -R, (20.0,) * 3)
     with pytest.raises(DomainError):
         from_packing(X[:, :2], R, (20.0,) * 3)
+
+
+def _laplacian(net):
+    i, j, c = net.bond_list()
+    n = net.n_bridges
+    A = np.zeros((n, n))
+    A[i, j] = c
+    A[j, i] = c
+    return np.diag(A.sum(1)) - A
+
+
+@pytest.mark.parametrize("which", ["lattice", "packing"])
+def test_spectral_weight_bounds_the_transport_operator(which):
+    # rho(L K) <= max_i w_i k_i for any k >= 0 (docs: integrators' stiffness bound), with
+    # equality on the lattice for uniform k (its top Laplacian eigenvalue is 12 C)
+    if which == "lattice":
+        net = cubic_lattice(4, conductance=0.7)
+    else:
+        rng = np.random.default_rng(3)
+        box = np.array([8.0, 8.0, 6.0])
+        net = from_packing(rng.random((90, 3)) * box, rng.uniform(0.8, 1.0, 90), box,
+                           cutoff=0.4, conductance=rng.uniform(0.5, 2.0, 90))
+    Lap = _laplacian(net)
+    w = net.spectral_weight()
+    k = np.random.default_rng(5).uniform(0.1, 3.0, net.n_bridges)
+    sk = np.sqrt(k)
+    rho = np.linalg.eigvalsh(sk[:, None] * Lap * sk[None, :]).max()
+    assert rho <= (w * k).max() * (1 + 1e-12)
+    assert (w * k).max() <= 2 * (net.degree() * k).max() + 1e-12     # never worse than Gershgorin
+    if which == "lattice":
+        assert np.linalg.eigvalsh(Lap).max() == pytest.approx(12 * 0.7, rel=1e-12)
+        np.testing.assert_allclose(w, 12 * 0.7)

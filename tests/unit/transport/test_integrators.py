@@ -134,7 +134,9 @@ def test_rkc_reproduces_converged_euler_with_hysteresis(tab):
         assert rel.max() < 0.01, (key, rel)
         late = m & (np.arange(m.size) > m.size // 2)
         assert np.all(np.abs(k - e2)[late] <= np.abs(k - e1)[late]), key
-    assert res["rkc"].stats["rhs_evaluations"] < res["euler2"].stats["rhs_evaluations"] / 5
+    # RKC at rtol 1e-6 still needs < 1/3 of the flux evaluations of Euler at cfl 0.1 (the ratio
+    # was 5 with the Gershgorin bound; the spectral bound gives Euler 5/3 larger steps)
+    assert res["rkc"].stats["rhs_evaluations"] < res["euler2"].stats["rhs_evaluations"] / 3
 
 
 def test_meanfield_equals_network_on_a_star(tab):
