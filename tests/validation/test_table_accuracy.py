@@ -39,13 +39,13 @@ def p_err(P, P_exact, V, S):
     return np.abs(P - P_exact) / np.maximum(np.abs(P_exact), 1.0 / T.pscale(V, S))
 
 
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-15 (format 7, 64x32x64, theta_stretch 0.3, theta_quad 0.5): "
-                   "max P error 6.7e-4, rms 2.1e-5, 0.2 % of 2000 points above 1e-4. Left: the kink of S*(V, theta) at "
-                   "theta ~ 65-80 deg, V > 0.05 (up to 6.7e-4 here, 4.8e-3 at other seeds; O(h), S* itself is not "
-                   "smooth there), and within ~1e-3 of S* anywhere (2.5e-4 at q = 0.996, theta = 4 deg): a "
-                   "relative error d of the interpolated S* gives a P error ~ sqrt(d) at the fold (2.4e-6 in S* -> "
-                   "2.5e-4 in P). The target holds for q <= 0.99 outside theta > 60 deg & V > 0.02 (max 7.2e-5); "
-                   "the theta < 10 deg, q > 0.9 error away from the fold is 2.6e-5 (was 3.3e-4); see docs/DESIGN.md")
+@pytest.mark.xfail(strict=False, reason="measured 2026-12-15 (format 8, 64x32x64, theta_stretch 0.3, theta_quad 0.5, "
+                   "S* cubic in V^(1/3)): max P error 1.7e-3, rms 4.6e-5, 0.8 % of 2000 points above 1e-4, all of them "
+                   "in the corner theta > 60 deg, V > 0.02 where S*(V, theta) has its kink (S* error there up to "
+                   "1.8e-2: O(h), S* itself is not smooth, and rupture_nb is 0.4-0.6 % low in a 0.2 deg window at "
+                   "V = 0.5). Outside that corner the max is 2.2e-5 at these points (theta < 10 deg, q > 0.9: 1.2e-5, "
+                   "was 3.3e-4 in format 6) and 5e-5 at q = 0.99, but 1.0e-4 at q = 0.995 and 4.4e-4 at q = 0.9995: "
+                   "an S* error d costs ~sqrt(d) in P at the fold; see docs/DESIGN.md")
 def test_stored_error_meets_target_everywhere(tab):
     assert tab.n_check >= 1000
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]
@@ -56,18 +56,25 @@ def test_S0_error_within_target(tab):
     assert tab.err_P0_max < P_TARGET
 
 
-def test_fresh_points_within_target(tab, fresh):
+def test_fresh_points_within_target(tab, solver, fresh):
     V, S, th = fresh["V"], fresh["S"], fresh["theta"]
     P, beta = T.sliding(tab, V, S, th)
     sstar = fresh["Sstar"]
     q = np.where(S > 0, 1 - np.sqrt(np.clip(1 - np.log1p(S / np.sqrt(V)) / np.log1p(sstar / np.sqrt(V)), 0, 1)), 0)
-    # the documented sub-domain of the 1e-4 target: all theta (the quadratic theta map resolves
-    # theta -> 0), q <= 0.99 (closer to the fold the S* interpolation error d costs ~sqrt(d) in P)
-    # and outside the corner where S*(V, theta) has its kink
+    # the documented sub-domain of the 1e-4 target: every theta (the quadratic theta map resolves
+    # theta -> 0) and q <= 0.99 (S* interpolated in V^(1/3)) outside the corner where
+    # S*(V, theta) has its kink
     corner = (th > math.radians(60)) & (V > 0.02)
-    inner = (q <= 0.99) & ~corner
+    inner = ~corner
     assert inner.mean() > 0.9 and (inner & (th < math.radians(10)) & (q > 0.9)).any()
     assert p_err(P, fresh["P"], V, S)[inner].max() < P_TARGET
+    # and close to the fold (q = 0.99, S* - S ~ 2e-4 S*), where an S* error d costs ~sqrt(d) in P;
+    # the documented sub-domain ends there (measured max 1.0e-4 at q = 0.995, 4.4e-4 at 0.9995)
+    v, t = V[inner], th[inner]
+    Sq = T.gap_from_q(0.99, v, np.minimum(sstar[inner], T.rupture_gap(tab, v, t)))
+    exact = np.array([solver.sliding(a, b, c, -1.0, 0.0) for a, b, c in zip(v, Sq, t)])
+    assert np.all(exact[:, 0] == 0)
+    assert p_err(T.sliding(tab, v, Sq, t)[0], exact[:, 1], v, Sq).max() < P_TARGET
     # the build measured beta on other points; fresh points must not be far worse
     assert np.max(np.abs(beta / fresh["beta"] - 1)) < 2 * tab.err_beta_max
     s = T.rupture_gap(tab, V, th)

@@ -12,7 +12,8 @@ Axes (uniform in these coordinates; all maps analytic, so a lookup finds its cel
       t = (theta - theta_min)/W = (1 - m) v + m v^2,   W = theta_max - theta_min,
       phi = theta_min + W (1 + (y + a y^3)/(1 + a))/2,  y = 2 v - 1,
       m = ``theta_quad``, a = ``theta_stretch`` (``_tmap``)
-theta is a polynomial of phi, so what is smooth in theta stays smooth in phi. The
+t is a polynomial of v (no singularity added where theta is smooth; the cubic's
+inverse v(phi) is analytic, its nearest complex singularity at y = +-i/sqrt(3a)). The
 quadratic makes the theta nodes 1/(1 - m) times denser at theta_min than uniform:
 close to rupture the pressure has structure on a scale of a few degrees at
 theta -> 0. The cubic makes them denser at both ends by 1 + 3a relative to the
@@ -37,7 +38,8 @@ theta dependence, on which the pinned inversion theta(V, S, beta) lives, at
 full relative accuracy (interpolating beta itself would bury it under the
 interpolation error of the theta-free part at small V); and on (nx, ntheta)
 s_hat = S*/V^(1/3). Interpolation is local tensor-product cubic Lagrange
-(O(h^4)); S = 0 uses a 2-D fast path.
+(O(h^4)); along x, s_hat is a cubic in V^(1/3) instead of ln V (``_swx``);
+S = 0 uses a 2-D fast path.
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
 are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
@@ -73,7 +75,7 @@ from pendular._jit import jit, pjit
 from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-7"
+TABLE_FORMAT = "pendular-bridge-table-8"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -290,8 +292,9 @@ def _tmap(tab, theta):
 
     t = (theta - t0)/W = (1 - m) v + m v^2 (W = t_max - t0, m = ``tab.tm``), solved for
     v in closed form, then phi = t0 + W (1 + (y + a y^3)/(1 + a))/2, y = 2 v - 1
-    (a = ``tab.tk``). theta is a polynomial (entire) function of phi, so a function
-    smooth in theta stays as smooth in phi. The quadratic makes the nodes 1/(1 - m)
+    (a = ``tab.tk``). t is a polynomial of v, so the quadratic adds no singularity to a
+    function smooth in theta (v(phi), the cubic's inverse, is analytic with its
+    nearest complex singularity at y = +-i/sqrt(3a)). The quadratic makes the nodes 1/(1 - m)
     times denser at theta = t0 than at 1/(1 + m) at t_max: close to rupture P(theta)
     has structure on a scale of a few degrees above theta = 0 (P - P(0) ~ theta^k
     with k drifting from 2 at 0.25 deg to 1.65 at 8 deg). The cubic puts the nodes
@@ -313,6 +316,36 @@ def _tmap(tab, theta):
     c = 1.0 / (1.0 + tab.tk)
     return (tab.t0 + 0.5 * w * (1.0 + (y + tab.tk * y * y * y) * c),
             (1.0 + 3.0 * tab.tk * y * y) * c / d)
+
+
+@jit
+def _swx(hx, ux):
+    """x-weights of the S* field: cubic Lagrange in z = V^(1/3) on the stencil's 4 x-nodes.
+
+    ``ux`` is the local coordinate of :func:`stencil` (x = ln V, step ``hx``); returns
+    the four weights and their d/du. s_hat = S*/V^(1/3) is close to a low-order
+    polynomial in V^(1/3) (the small-bridge expansion), not in ln V: in z its
+    interpolation error is 10 - 70 times smaller at V > 1e-2, and near the fold an
+    error d in S* costs ~sqrt(d) in P. Nodes are z = rho^k (k = 0..3, rho = e^(hx/3))
+    relative to the first; the denominators are loop-invariant.
+    """
+    c = hx / 3.0
+    z = math.exp(c * ux)
+    r1 = math.exp(c)
+    r2 = r1 * r1
+    r3 = r2 * r1
+    a0 = z - 1.0
+    a1 = z - r1
+    a2 = z - r2
+    a3 = z - r3
+    d0 = 1.0 / ((1.0 - r1) * (1.0 - r2) * (1.0 - r3))
+    d1 = 1.0 / ((r1 - 1.0) * (r1 - r2) * (r1 - r3))
+    d2 = 1.0 / ((r2 - 1.0) * (r2 - r1) * (r2 - r3))
+    d3 = 1.0 / ((r3 - 1.0) * (r3 - r1) * (r3 - r2))
+    zu = c * z  # dz/du
+    return ((a1 * a2 * a3 * d0, a0 * a2 * a3 * d1, a0 * a1 * a3 * d2, a0 * a1 * a2 * d3),
+            ((a2 * a3 + a1 * a3 + a1 * a2) * zu * d0, (a2 * a3 + a0 * a3 + a0 * a2) * zu * d1,
+             (a1 * a3 + a0 * a3 + a0 * a1) * zu * d2, (a1 * a2 + a0 * a2 + a0 * a1) * zu * d3))
 
 
 @jit
@@ -383,7 +416,8 @@ def _sstar_eval(tab, x, theta):
     ix, ux = stencil(x, tab.x0, tab.hx, nx)
     ph, ph_t = _tmap(tab, theta)
     it, ut = stencil(ph, tab.t0, tab.ht, nt)
-    v, vx, vt, _ = _sum2(tab.s, ix, weights(ux), dweights(ux), it, weights(ut), dweights(ut))
+    wsx, dwsx = _swx(tab.hx, ux)
+    v, vx, vt, _ = _sum2(tab.s, ix, wsx, dwsx, it, weights(ut), dweights(ut))
     return v, vx / tab.hx, vt * ph_t / tab.ht
 
 
@@ -462,7 +496,7 @@ def _eval_values(tab, x, S, theta):
     it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wx = weights(ux)
     wt = weights(ut)
-    sh = _sum2v(tab.s, ix, wx, it, wt)
+    sh = _sum2v(tab.s, ix, _swx(tab.hx, ux)[0], it, wt)
     ex = math.exp(-0.5 * x)
     r = math.log1p(S * ex) / math.log1p(sh * math.exp(x / 3.0) * ex)
     if r > 1.0:
@@ -767,6 +801,19 @@ def theta_of_phi(phi, theta_min, theta_max, a, m=0.0):
     return theta_min + w * ((1.0 - m) * v + m * v * v)
 
 
+def _swx_np(tab, ix, x):
+    """NumPy twin of :func:`_swx` (weights only), written as plain Lagrange on the nodes' V^(1/3)."""
+    xn = tab.x0 + tab.hx * (ix[..., None] + np.arange(4.0))
+    zn = np.exp(xn / 3.0)
+    z = np.exp(np.asarray(x, dtype=np.float64) / 3.0)[..., None]
+    w = np.ones(zn.shape)
+    for j in range(4):
+        for k in range(4):
+            if k != j:
+                w[..., j] *= (z[..., 0] - zn[..., k]) / (zn[..., j] - zn[..., k])
+    return w
+
+
 def _gather2(a, ix, wx, it, wt):
     """sum_ik wx[..., i] wt[..., k] a[ix + i, it + k] for arrays of points."""
     out = np.zeros(ix.shape)
@@ -832,7 +879,7 @@ def _values_np(tab, x, S, theta):
         ix, ux = stencil_np(xs, tab.x0, tab.hx, nx)
         it, ut = stencil_np(tmap_np(tab, ts), tab.t0, tab.ht, nt)
         wx, wt = weights_np(ux), weights_np(ut)
-        sstar = _gather2(tab.s, ix, wx, it, wt) * np.exp(xs / 3.0)
+        sstar = _gather2(tab.s, ix, _swx_np(tab, ix, xs), it, wt) * np.exp(xs / 3.0)
         rv = np.sqrt(np.exp(xs))
         r = np.log1p(ss / rv) / np.log1p(sstar / rv)
         ok = r <= 1.0 + _R_TOL
@@ -887,7 +934,7 @@ def rupture_lookup_np(tab, V, theta):
     ix, ux = stencil_np(xg, tab.x0, tab.hx, nx)
     it, ut = stencil_np(tmap_np(tab, theta[good]), tab.t0, tab.ht, nt)
     out = np.zeros(V.shape)
-    out[good] = _gather2(tab.s, ix, weights_np(ux), it, weights_np(ut)) * np.exp(xg / 3.0)
+    out[good] = _gather2(tab.s, ix, _swx_np(tab, ix, xg), it, weights_np(ut)) * np.exp(xg / 3.0)
     return out, st
 
 

@@ -381,3 +381,26 @@ def test_theta_stretch_out_of_range():
     for m in (-0.1, 1.0):
         with pytest.raises(DomainError):
             T.TableSpec(theta_quad=m)
+
+
+def test_rupture_gap_weights_cubic_in_cube_root_of_V():
+    # the S* field is interpolated along x as a cubic in z = V^(1/3): exact for such cubics,
+    # weights sum to 1, and their u-derivative matches finite differences
+    hx = 0.37
+    for u in np.linspace(-0.2, 3.2, 23):
+        w, dw = T._swx(hx, u)
+        z = math.exp(hx * u / 3.0)
+        zn = np.exp(hx * np.arange(4) / 3.0)
+        for f in (lambda t: 1.0 + 0 * t, lambda t: 2.0 - t, lambda t: 0.3 + t * t - 0.2 * t ** 3):
+            assert np.dot(w, f(zn)) == pytest.approx(f(z), rel=1e-12, abs=1e-12)
+        h = 1e-6
+        fd = (np.array(T._swx(hx, u + h)[0]) - np.array(T._swx(hx, u - h)[0])) / (2 * h)
+        np.testing.assert_allclose(dw, fd, rtol=1e-6, atol=1e-8)
+    # the NumPy twin (plain Lagrange on the nodes' V^(1/3)) agrees
+    tab = T._assemble(SPEC, np.zeros((SPEC.nx, SPEC.nq, SPEC.ntheta)), np.zeros((SPEC.nx, SPEC.nq, SPEC.ntheta)),
+                      np.ones((SPEC.nx, SPEC.ntheta)), build_time_s=0.0)
+    x = np.linspace(tab.x0, tab.x_max, 101)
+    ix, ux = T.stencil_np(x, tab.x0, tab.hx, SPEC.nx)
+    wn = T._swx_np(tab, ix, x)
+    wk = np.array([T._swx(tab.hx, u)[0] for u in ux])
+    np.testing.assert_allclose(wk, wn, rtol=1e-11, atol=1e-13)
