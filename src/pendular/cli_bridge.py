@@ -77,7 +77,7 @@ def tables():
 
 @tables.command("build")
 @click.option("--preset", type=click.Choice(["default", "fine"]), default="default", show_default=True,
-              help="Grid density: default (P error < 1e-4) or fine (< 1e-6).")
+              help="Grid density: default or fine; `pendular tables info` prints the P error each reaches.")
 @click.option("--force", is_flag=True, help="Rebuild even if a cached table exists.")
 @user_errors
 def tables_build(preset, force):
