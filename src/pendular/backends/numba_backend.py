@@ -66,6 +66,10 @@ class NumbaBackend:
         return int(k.commit(tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
                             float(theta_r), float(theta_a), P))
 
+    def project_sliding(self, fast, V, beta, theta, mode, P):
+        """Advancing / receding bridges onto the fast path's sliding branch (beta, theta, P in place)."""
+        k.project_sliding_fast(*state_args(fast), V, beta, theta, mode, P)
+
     def bead_sums(self, net, P, Sigma):
         """Sigma (m,) = sum of P over each bead's bridges."""
         L = getattr(net, "lattice_L", 0)

@@ -445,6 +445,25 @@ def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V
     return nbad
 
 
+@pjit
+def project_sliding_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V, beta, theta,
+                         mode, P):
+    """Bridges with mode +1 / -1 (and V in (0, V_max]) take the fast path's sliding state at V.
+
+    beta_old = 0 / 10 rad lies beyond either bound, so :func:`fastpath.fast_state` returns
+    the advancing / receding bridge itself (mode unchanged).
+    """
+    for i in prange(V.shape[0]):
+        v = V[i]
+        if mode[i] != 0 and v > 0.0 and v <= V_max:
+            md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, v,
+                                      0.0 if mode[i] > 0 else 10.0)
+            beta[i] = b
+            theta[i] = th
+            mode[i] = md
+            P[i] = p
+
+
 _BLOCK = 512
 
 

@@ -60,6 +60,7 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
         pb = TransportProblem(net, table, params, backend=backend,
                               atol=1e-3 * params.rtol * float(np.mean(st.V)))
         fast_build_s = time.perf_counter() - t0
+        pb.adopt(st)
         scheme = get_integrator(integrator)(pb)
         t0 = time.perf_counter()
         scheme.step(st, 1e-6)   # compiles (or loads) every kernel

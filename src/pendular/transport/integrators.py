@@ -94,6 +94,17 @@ class TransportProblem:
         self.fast = make_fast(tab, network, params) if make_fast is not None else None
         self._fast_kw = {} if self.fast is None else {"fast": self.fast}
 
+    def adopt(self, st):
+        """Put the sliding bridges of ``st`` on the fast path's own sliding branch (if one runs).
+
+        beta, theta, P move by the fast path's resampling error (~1e-7). Without this, a
+        bridge whose beta came from the general table (initial_state) and that gains 1e-13
+        of its volume would be read as pinned, by the fast path's slightly different
+        beta_a(V), instead of going on advancing. Idempotent, so restarts stay bit-for-bit.
+        """
+        if self.fast is not None:
+            self.backend.project_sliding(self.fast, st.V, st.beta, st.theta, st.mode, st.P)
+
     # --- building blocks used by the schemes ---------------------------------------------
     def fail(self, st, index, code, when=""):
         """Raise IntegrationError for bridge ``index`` at the state's time."""

@@ -171,6 +171,9 @@ def simulate(network, state, params: TransportParams, *, table=None, model="netw
         grid = np.append(grid, float(t_end))
     if atol is None:
         atol = 1e-3 * params.rtol * float(np.mean(st.V))
+    pb = TransportProblem(network, table, params, model=model, backend=backend, atol=atol)
+    scheme = Integrator(pb)
+    pb.adopt(st)
     if rec is None:
         if pdf_times is None:
             sel = np.unique(np.round(np.geomspace(1, grid.size, min(5, grid.size))).astype(int) - 1)
@@ -181,9 +184,6 @@ def simulate(network, state, params: TransportParams, *, table=None, model="netw
             rec.record_pdf(st)
         for f in observers:
             f(st.t, st)
-
-    pb = TransportProblem(network, table, params, model=model, backend=backend, atol=atol)
-    scheme = Integrator(pb)
 
     def payload():
         return {"state": st.to_dict(), "recorder": rec.to_dict(), "integrator": integrator,

@@ -151,3 +151,25 @@ def test_memory_per_bridge_of_a_lattice_run_is_within_64_bytes(tab):
     st = initial_state(net, tab, TransportParams(theta_r=TR, theta_a=TA), mean_volume=0.02, seed=1)
     per = (st.nbytes() + net.nbytes() + _work_bytes(net, "rkc")) / net.n_bridges
     assert per <= 64.0, per
+
+
+def test_first_steps_keep_gaining_bridges_advancing_on_the_fast_path(tab):
+    # initial_state takes beta from the general table; the fast path's beta_a(V) differs by its
+    # resampling error, which decides the mode of a bridge whose volume changed by 1e-13
+    # unless simulate first puts sliding bridges on the fast path's branch (adopt)
+    from pendular.transport.integrators import TransportProblem, get_integrator
+
+    net = cubic_lattice(10)
+    p = TransportParams(theta_r=TR, theta_a=TA)
+    frac = {}
+    for fast in (True, False):
+        st = initial_state(net, tab, p, mean_volume=0.02, seed=1)
+        pb = TransportProblem(net, tab, p, backend=NumbaBackend(fast_path=fast), atol=1e-9)
+        pb.adopt(st)
+        b0 = st.beta.copy()
+        pb.adopt(st)
+        assert np.array_equal(st.beta, b0)                        # idempotent
+        get_integrator("rkc")(pb).step(st, 1e-6)
+        frac[fast] = np.mean(st.mode == 1)
+    assert 0.2 < frac[False] < 0.5
+    assert abs(frac[True] - frac[False]) < 2e-3
