@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
 import numpy as np
 
 from pendular.particles import prepare as prep
 from pendular.particles.deposit import random_deposit, random_radii
-from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem, step
+from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem
 from pendular.particles.gauss_seidel import gs_solve_nb
 
 

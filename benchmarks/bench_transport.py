@@ -15,7 +15,6 @@ runs the time to solution on the general path). The same figures: ``pendular.tra
 
 import argparse
 import json
-import math
 import time
 
 from pendular.bridge.tables import get_table

@@ -11,8 +11,8 @@ FOLDER = "variances_network_vs_meanfield"
 
 def test_network_vs_meanfield_variances(script, tmp_path):
     out = tmp_path / "results"
-    result = script(FOLDER, "run").main(["--L", "6", "--t-end", "1", "--dtheta", "0,25",
-                                         "--out-dir", str(out), "--no-progress"])
+    script(FOLDER, "run").main(["--L", "6", "--t-end", "1", "--dtheta", "0,25",
+                                "--out-dir", str(out), "--no-progress"])
     assert json.loads((out / "summary.json").read_text())["dtheta_deg"] == [0.0, 25.0]
     runs = {(m, d): open_results(out / f"{m}_dtheta{d}.nc")
             for m in ("network", "meanfield") for d in (0, 25)}

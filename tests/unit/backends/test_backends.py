@@ -132,7 +132,7 @@ def test_stiffness_bound_is_the_analytic_slope(tab):
     k, bad, _ = be.stiffness(0, tab, net, V, beta, theta, TR, TA, P0, 1e-6)
     # pinned branch of the synthetic table: theta(V) = (C0 - (k V^-1/4 - 1) V^-1/4)/C1,
     # k = beta (pi/2)^1/4, and P = -cos(theta(V)) sqrt(2 pi/V)
-    from pendular.backends.testing import C0, C1
+    from pendular.backends.testing import C1
     kk = beta[0] * (np.pi / 2) ** 0.25
     dth = (0.5 * kk * V0 ** -1.5 - 0.25 * V0 ** -1.25) / C1
     slope_pinned = np.sin(TA) * dth * np.sqrt(2 * np.pi / V0) + np.cos(TA) * np.sqrt(2 * np.pi) / 2 * V0 ** -1.5
