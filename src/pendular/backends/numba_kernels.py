@@ -614,22 +614,25 @@ def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta
     Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), F(P) from the pressures P and
     bead sums Sigma of the previous stage (as :func:`stage`), then P <- trial
     pressure at V0 + Dcur (as :func:`trial_pressures_fast`): one read of the bridge
-    arrays instead of two. A plane (x = const) with a volume outside the fast path,
-    a non-finite increment included, is redone by the general path (which reports
+    arrays instead of two. A z row with a volume outside the fast path, a
+    non-finite increment included, is redone by the general path (which reports
     the failure).
     Returns (first failing bridge or -1, code).
     """
     L2 = L * L
+    slow = np.zeros(L2, np.int64)
     for r in prange(L2):
         # one z row of beads (x, y) = divmod(r, L) and its 3 L contiguous bridges: first the
         # stage update (scalar, streams), then the trial over the same bridges while they are
         # in L1. This split vectorises the trial (AVX gathers); one loop doing both did not
-        # (measured 55 vs 21 M bridges/s on one core).
+        # (measured 55 vs 21 M bridges/s on one core). The range check of the new volumes
+        # rides on the scalar loop (a separate pass cost ~8 % of the stage at L = 100).
         x = r // L
         y = r - x * L
         row = r * L
         rx = _wrap_up(x, L) * L2 + y * L
         ry = x * L2 + _wrap_up(y, L) * L
+        out = 0
         for z in range(L):
             c = row + z
             i = 3 * c
@@ -640,13 +643,18 @@ def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta
             f0 = C * ((sa - 6.0 * p0) + (Sigma[rx + z] - 6.0 * p0))
             f1 = C * ((sa - 6.0 * p1) + (Sigma[ry + z] - 6.0 * p1))
             f2 = C * ((sa - 6.0 * p2) + (Sigma[row + _wrap_up(z, L)] - 6.0 * p2))
-            Dcur[i] = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
-            Dcur[i + 1] = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
-            Dcur[i + 2] = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
+            d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
+            d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
+            d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
+            Dcur[i] = d0
+            Dcur[i + 1] = d1
+            Dcur[i + 2] = d2
+            out += (outside(V0[i] + d0, V_max) + outside(V0[i + 1] + d1, V_max)
+                    + outside(V0[i + 2] + d2, V_max))
+        slow[r] = out
         for i in range(3 * row, 3 * row + 3 * L):
             P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, V0[i] + Dcur[i], beta[i])
-    slow = _outside_chunks(V0, Dcur, 1.0, V_max, L, 3 * L2)
     if not slow.any():
         return -1, FAIL_NONE
-    return _redo_chunks(slow, 3 * L2, tab, V0, Dcur, 1.0, np.zeros(1), np.ones(1), beta, theta,
+    return _redo_chunks(slow, 3 * L, tab, V0, Dcur, 1.0, np.zeros(1), np.ones(1), beta, theta,
                         theta_r, theta_a, P)
