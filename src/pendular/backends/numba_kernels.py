@@ -55,6 +55,25 @@ def _first_bad(bad, code):
     return -1, FAIL_NONE
 
 
+@jit
+def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, theta_a, P):
+    """General-path trial of bridges lo..hi-1 into P: (first failing bridge or -1, code)."""
+    for i in range(lo, hi):
+        v = V0[i] + cD * D[i]
+        if not np.isfinite(v):
+            return i, FAIL_NONFINITE
+        if not (v > 0.0):
+            return i, FAIL_VOLUME
+        _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
+                                     theta_r, theta_a)
+        if st != 0:
+            return i, FAIL_TABLE
+        if not np.isfinite(p):
+            return i, FAIL_NONFINITE
+        P[i] = p
+    return -1, FAIL_NONE
+
+
 @pjit
 def trial_pressures(tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
     """P[i] = trial pressure of bridge i at volume V0[i] + cD D[i] from its committed (beta, theta).
@@ -68,23 +87,8 @@ def trial_pressures(tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
     bad = np.full(nch, -1, np.int64)
     code = np.zeros(nch, np.int64)
     for c in prange(nch):
-        for i in range(c * size, min(n, (c + 1) * size)):
-            v = V0[i] + cD * D[i]
-            if not (v > 0.0):
-                bad[c] = i
-                code[c] = FAIL_VOLUME if v == v else FAIL_NONFINITE
-                break
-            _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                         theta_r, theta_a)
-            if st != 0:
-                bad[c] = i
-                code[c] = FAIL_TABLE
-                break
-            if not np.isfinite(p):
-                bad[c] = i
-                code[c] = FAIL_NONFINITE
-                break
-            P[i] = p
+        bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD, S, sS,
+                                       xi, sX, beta, theta, theta_r, theta_a, P)
     return _first_bad(bad, code)
 
 
@@ -319,27 +323,8 @@ def initial_states(tab, V, S, xi, theta, beta_out, P_out):
 
 
 @jit
-def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, theta_a, P):
-    """General-path trial of bridges lo..hi-1 into P: (first failing bridge or -1, code)."""
-    for i in range(lo, hi):
-        v = V0[i] + cD * D[i]
-        if not np.isfinite(v):
-            return i, FAIL_NONFINITE
-        if not (v > 0.0):
-            return i, FAIL_VOLUME
-        _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                     theta_r, theta_a)
-        if st != 0:
-            return i, FAIL_TABLE
-        if not np.isfinite(p):
-            return i, FAIL_NONFINITE
-        P[i] = p
-    return -1, FAIL_NONE
-
-
-@jit
 def _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
-    """General-path trial of every flagged chunk (in parallel): (first failing bridge or -1, code)."""
+    """General-path trial of every flagged chunk of ``size`` bridges: (first failing bridge or -1, code)."""
     n = V0.shape[0]
     sS = 1 if S.shape[0] > 1 else 0
     sX = 1 if xi.shape[0] > 1 else 0
@@ -564,46 +549,50 @@ def lattice_bead_sums(L, P, Sigma):
 
 
 @jit
-def _lattice_first_bad(flag, L):
-    """First flagged plane as (first bridge of that plane, 1) or (-1, 0)."""
-    for x in range(L):
-        if flag[x] != 0:
-            return 3 * x * L * L, 1
-    return -1, 0
+def _lattice_row(r, L):
+    """First bead of z row r = x L + y, and the first beads of its +x and +y neighbour rows."""
+    x = r // L
+    y = r - x * L
+    L2 = L * L
+    return r * L, _wrap_up(x, L) * L2 + y * L, _wrap_up(y, L) * L + x * L2
+
+
+@jit
+def _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L):
+    """dV/dt of the +x/+y/+z bridges of bead row + z: C (Sigma_a - 6 P_i) + C (Sigma_b - 6 P_i)."""
+    c = row + z
+    i = 3 * c
+    sa = Sigma[c]
+    p0 = P[i]
+    p1 = P[i + 1]
+    p2 = P[i + 2]
+    return (C * ((sa - 6.0 * p0) + (Sigma[rx + z] - 6.0 * p0)),
+            C * ((sa - 6.0 * p1) + (Sigma[ry + z] - 6.0 * p1)),
+            C * ((sa - 6.0 * p2) + (Sigma[row + _wrap_up(z, L)] - 6.0 * p2)))
 
 
 @pjit
 def lattice_rhs(L, C, P, Sigma, F):
     """F = dV/dt = C (Sigma_a - 6 P_i) + C (Sigma_b - 6 P_i) on the lattice; returns (bad, code)."""
     L2 = L * L
-    flag = np.zeros(L, np.int64)
-    for x in prange(L):
-        xp = _wrap_up(x, L)
+    flag = np.zeros(L2, np.int64)
+    for r in prange(L2):
+        row, rx, ry = _lattice_row(r, L)
         bad = 0
-        for y in range(L):
-            yp = _wrap_up(y, L)
-            row = x * L2 + y * L
-            rx = xp * L2 + y * L
-            ry = x * L2 + yp * L
-            for z in range(L):
-                c = row + z
-                sa = Sigma[c]
-                i = 3 * c
-                f0 = C * ((sa - 6.0 * P[i]) + (Sigma[rx + z] - 6.0 * P[i]))
-                f1 = C * ((sa - 6.0 * P[i + 1]) + (Sigma[ry + z] - 6.0 * P[i + 1]))
-                f2 = C * ((sa - 6.0 * P[i + 2]) + (Sigma[row + _wrap_up(z, L)] - 6.0 * P[i + 2]))
-                F[i] = f0
-                F[i + 1] = f1
-                F[i + 2] = f2
-                bad += 0 if np.isfinite(f0 + f1 + f2) else 1
-        flag[x] = bad
-    i, c = _lattice_first_bad(flag, L)
-    if i < 0:
-        return -1, FAIL_NONE
-    for j in range(i, i + 3 * L2):      # the first non-finite flux of that plane
-        if not np.isfinite(F[j]):
-            return j, FAIL_NONFINITE
-    return i, FAIL_NONFINITE
+        for z in range(L):
+            i = 3 * (row + z)
+            f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
+            F[i] = f0
+            F[i + 1] = f1
+            F[i + 2] = f2
+            bad += 0 if np.isfinite(f0 + f1 + f2) else 1
+        flag[r] = bad
+    for r in range(L2):
+        if flag[r] != 0:
+            for j in range(3 * r * L, 3 * (r + 1) * L):    # the first non-finite flux of that row
+                if not np.isfinite(F[j]):
+                    return j, FAIL_NONFINITE
+    return -1, FAIL_NONE
 
 
 @pjit
@@ -627,22 +616,11 @@ def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta
         # in L1. This split vectorises the trial (AVX gathers); one loop doing both did not
         # (measured 55 vs 21 M bridges/s on one core). The range check of the new volumes
         # rides on the scalar loop (a separate pass cost ~8 % of the stage at L = 100).
-        x = r // L
-        y = r - x * L
-        row = r * L
-        rx = _wrap_up(x, L) * L2 + y * L
-        ry = x * L2 + _wrap_up(y, L) * L
+        row, rx, ry = _lattice_row(r, L)
         out = 0
         for z in range(L):
-            c = row + z
-            i = 3 * c
-            sa = Sigma[c]
-            p0 = P[i]
-            p1 = P[i + 1]
-            p2 = P[i + 2]
-            f0 = C * ((sa - 6.0 * p0) + (Sigma[rx + z] - 6.0 * p0))
-            f1 = C * ((sa - 6.0 * p1) + (Sigma[ry + z] - 6.0 * p1))
-            f2 = C * ((sa - 6.0 * p2) + (Sigma[row + _wrap_up(z, L)] - 6.0 * p2))
+            i = 3 * (row + z)
+            f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
             d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
             d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
             d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])

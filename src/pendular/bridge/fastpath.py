@@ -217,6 +217,22 @@ def _plane(A, k, t, j, v0, v1, v2):
     return a0 + t * (a1 - a0)
 
 
+@_inline
+def _stencil(G, inv_h_u, inv_h_s, n_s, V_max, V, beta_old):
+    """sqrt(V), beta_a, beta_r, the u cell (k, t) and the sigma stencil (j, weights) at V, beta_old.
+
+    The lookup that :func:`fast_pressure` and :func:`fast_state` share; V is clamped into
+    (0, V_max] (the callers check the range).
+    """
+    v = min(max(V, 1e-300), V_max)
+    sv = math.sqrt(v)
+    u = math.sqrt(sv)
+    ba, br, k, t = _bounds(G, inv_h_u, u)
+    j, r = _locate3(_sigma(ba, br, beta_old), inv_h_s, n_s)
+    v0, v1, v2 = _w3(r)
+    return sv, ba, br, k, t, j, v0, v1, v2
+
+
 def pressure_args(ft: FastPath) -> tuple:
     """The arguments (G, Tp, 1/h_u, 1/h_s, V_max) of :func:`fast_pressure` for ``ft``."""
     return ft.G, ft.Tp, 1.0 / ft.h_u, 1.0 / ft.h_s, ft.V_max
@@ -236,13 +252,7 @@ def fast_pressure(G, Tp, inv_h_u, inv_h_s, V_max, V, beta_old):
     separate). Hence the tables as plain arguments (:func:`pressure_args`).
     Same value as :func:`fast_trial`'s P.
     """
-    v = min(max(V, 1e-300), V_max)
-    sv = math.sqrt(v)
-    u = math.sqrt(sv)
-    ba, br, k, t = _bounds(G, inv_h_u, u)
-    sig = _sigma(ba, br, beta_old)
-    j, r = _locate3(sig, inv_h_s, Tp.shape[1])
-    v0, v1, v2 = _w3(r)
+    sv, _, _, k, t, j, v0, v1, v2 = _stencil(G, inv_h_u, inv_h_s, Tp.shape[1], V_max, V, beta_old)
     return _plane(Tp, k, t, j, v0, v1, v2) * (_P_FAC / sv)
 
 
@@ -269,13 +279,7 @@ def fast_state(G, Tp, Tt, inv_h_u, inv_h_s, V_max, theta_r, theta_a, V, beta_old
     is random from bridge to bridge, and a branch per mode was mispredicted so
     often that the loop ran latency-bound (measured ~2x slower).
     """
-    v = min(max(V, 1e-300), V_max)
-    sv = math.sqrt(v)
-    u = math.sqrt(sv)
-    ba, br, k, t = _bounds(G, inv_h_u, u)
-    sig = _sigma(ba, br, beta_old)
-    j, r = _locate3(sig, inv_h_s, Tp.shape[1])
-    v0, v1, v2 = _w3(r)
+    sv, ba, br, k, t, j, v0, v1, v2 = _stencil(G, inv_h_u, inv_h_s, Tp.shape[1], V_max, V, beta_old)
     ph = _plane(Tp, k, t, j, v0, v1, v2)
     th = _plane(Tt, k, t, j, v0, v1, v2)
     adv = ba >= beta_old
