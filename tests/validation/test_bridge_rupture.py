@@ -81,3 +81,54 @@ def test_willett_versus_exact(capsys):
         lines.append(f"{V:<15g} " + " ".join(f"{x:+7.3f}" for x in row))
     with capsys.disabled():
         print("\nrelative difference S0*_Willett / S*_exact - 1:\n" + "\n".join(lines))
+
+
+def _max_gap_by_small_steps(V, theta, h):
+    """Largest S along the constant-(V, theta) sliding family, followed from S = 0 by
+    pseudo-arclength steps of fixed (scaled) length h until S has fallen 5 % below its
+    maximum: a brute-force second route to S* that cannot skip a branch for small enough h.
+    The maximum is refined by the parabola through the three points around it."""
+    mode = pr._sliding_mode(theta)
+    res = np.empty(pr._R_N)
+    x = np.empty(3)
+    assert pr._sliding_s0(V, theta, pr.TOL, x, res)
+    Ls = pr._length_scale(x[0], x[1])
+    c = np.array([x[0], abs(x[1]) + 1.0 / x[0], x[0]])
+    J = np.empty((2, 3))
+    t = np.empty(3)
+    pr._jac_scaled(mode, V, Ls, res, c, J)
+    assert pr._tangent(J, t)
+    if t[2] < 0:
+        t = -t
+    xt, tt = np.empty(3), np.empty(3)
+    S = [0.0]
+    for _ in range(100000):
+        assert pr._arc_point(mode, V, theta, x, t, h, c, pr.TOL, Ls, res, xt, tt)
+        S.append(xt[2])
+        if xt[2] < 0.95 * max(S):
+            k = int(np.argmax(S))
+            y0, y1, y2 = S[k - 1], S[k], S[k + 1]
+            return y1 + (y0 - y2) ** 2 / (8.0 * (2.0 * y1 - y0 - y2))
+        x = xt.copy()
+        t = tt * c  # carry the tangent over to the scales of the new point
+        c = np.array([x[0], abs(x[1]) + 1.0 / x[0], x[0] + x[2]])
+        t /= c
+        t /= np.linalg.norm(t)
+    raise AssertionError("family not followed to its end")
+
+
+@pytest.mark.parametrize("theta_deg", [73.0, 73.3, 73.35, 73.4, 73.5, 74.0])
+def test_rupture_gap_near_a_branch_crossing(theta_deg):
+    """V = 0.5, theta ~ 73.3 deg: two branches of the constant-volume family pass close to
+    each other just below S*, and S*(theta) jumps where they exchange (docs/DESIGN.md).
+    Solver version 2 stepped onto the neighbouring branch there and reported an S* up to
+    0.6 % too low, while solve_sliding still found bridges above it. Now S* must agree with
+    fixed-step traces of the family (to their discretisation error), and bound the solutions from above."""
+    V, theta = 0.5, theta_deg * DEG
+    S_star = solver.rupture_gap_exact(V, theta)
+    # the parabolic estimate converges like h^3 (measured: 3e-7, 3e-8, 2e-9 at h = 4, 2, 1e-3)
+    for h, rel in ((0.002, 1e-7), (0.001, 1e-8)):
+        assert _max_gap_by_small_steps(V, theta, h) == pytest.approx(S_star, rel=rel)
+    solver.solve_sliding(V, S_star * (1 - 1e-6), theta)
+    with pytest.raises(NoSolutionError, match="rupture"):
+        solver.solve_sliding(V, S_star * (1 + 1e-6), theta)

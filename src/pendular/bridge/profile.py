@@ -45,7 +45,7 @@ import numpy as np
 
 from pendular._jit import jit
 
-SOLVER_VERSION = "2"
+SOLVER_VERSION = "3"
 """Changes whenever a change in this module can change solver output (table cache key)."""
 
 TOL = 1e-11
@@ -766,6 +766,9 @@ def _sliding_s0(V, theta, tol, x, res):
     return _newton(_sliding_mode(theta), V, theta, x, 0, 1, tol, _length_scale(r0, P), res, 60)
 
 
+_H_BIFURCATION = 1e-4  # scaled arclength below which a sign change of det with S still growing is a bifurcation
+
+
 @jit
 def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
     """Follow the constant-(V, theta) sliding family from S = 0 by pseudo-arclength continuation.
@@ -806,6 +809,13 @@ def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
             continue
         dot = tt[0] * ta[0] + tt[1] * ta[1] + tt[2] * ta[2]
         if _det_rp(mode, V, Ls, res) <= 0.0:
+            if tt[2] > 0.0 and h > _H_BIFURCATION:
+                # The determinant changed sign while S still grows: a fold would have
+                # turned S back. Either the corrector jumped onto a neighbouring branch
+                # (two families pass close to each other near a crossing), or the family
+                # goes through a genuine bifurcation; shorter steps tell them apart.
+                h *= 0.5
+                continue
             xb[:] = xt
             return OK, 1, h
         if S_stop > 0.0 and xt[2] >= S_stop:
@@ -901,7 +911,13 @@ def _fold(V, theta, tol, fold_x, base_x):
     For contact angles below about 75 deg this is the fold where S is maximal (so
     S* is accurate to the square of the error of the root); closer to 90 deg the
     symmetric family loses stability at a bifurcation instead, where it continues
-    smoothly to larger S as an unstable branch.  fold_x = [r0, P, S*],
+    smoothly to larger S as an unstable branch.  Along a curve theta_c(V) (73.29 deg
+    at V = 0.5, about 80 deg at V = 0.1, 69 deg at V = 1) the family passes through a
+    crossing with a second branch, and which of the two continues the stable branch
+    switches there: S*(theta) jumps (by 2e-3 at V = 0.5) and rises like
+    -sqrt(theta_c - theta) below it. Near theta_c the branches are close, so a sign
+    change of the determinant is accepted as the fold only where S has turned back
+    (``_follow``).  fold_x = [r0, P, S*],
     base_x = the S = 0 solution.  Returns a status.
     """
     xa = np.empty(3)
