@@ -21,7 +21,7 @@ import numpy as np
 def _fake_table():
     from pendular.bridge import tables as T
 
-    spec = T.TableSpec(nx=64, nq=24, ntheta=24)
+    spec = T.TableSpec(nx=64, nq=24, ntheta=24, s_refine=1)
     x, q, t = T._axes(spec)
     X, Q, TH = np.meshgrid(x, q, t, indexing="ij")
     p = -np.cos(TH) * math.sqrt(2 * math.pi) * (1 + 0.3 * np.exp(X / 4)) * (1 + 0.1 * Q)

@@ -39,15 +39,11 @@ def p_err(P, P_exact, V, S):
     return np.abs(P - P_exact) / np.maximum(np.abs(P_exact), 1.0 / T.pscale(V, S))
 
 
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-15 (format 8, 64x32x64, theta_stretch 0.3, theta_quad 0.5, "
-                   "S* cubic in V^(1/3)): max P error 1.7e-3, rms 4.6e-5, 0.8 % of 2000 points above 1e-4, all of them "
-                   "in the corner theta > 60 deg, V > 0.02 where S*(V, theta) has its kink (S* error there up to "
-                   "1.8e-2: O(h), S* itself is not smooth, and rupture_nb is 0.4-0.6 % low in a 0.2 deg window at "
-                   "V = 0.5). Outside that corner the max is 2.2e-5 at these points (theta < 10 deg, q > 0.9: 1.2e-5, "
-                   "was 3.3e-4 in format 6) and 5e-5 at q = 0.99, but 1.0e-4 at q = 0.995 and 4.4e-4 at q = 0.9995: "
-                   "an S* error d costs ~sqrt(d) in P at the fold; see docs/DESIGN.md")
 def test_stored_error_meets_target_everywhere(tab):
+    # the build's own check points over the whole domain (theta <= 80 deg, S up to S*); those in
+    # the exact band around the branch crossing are solver values, the rest interpolated
     assert tab.n_check >= 1000
+    assert 0.0 < tab.band_frac < 0.05
     assert tab.err_P_max < P_TARGET, T.table_info(tab)["errors"]
 
 
@@ -60,25 +56,64 @@ def test_fresh_points_within_target(tab, solver, fresh):
     V, S, th = fresh["V"], fresh["S"], fresh["theta"]
     P, beta = T.sliding(tab, V, S, th)
     sstar = fresh["Sstar"]
-    q = np.where(S > 0, 1 - np.sqrt(np.clip(1 - np.log1p(S / np.sqrt(V)) / np.log1p(sstar / np.sqrt(V)), 0, 1)), 0)
-    # the documented sub-domain of the 1e-4 target: every theta (the quadratic theta map resolves
-    # theta -> 0) and q <= 0.99 (S* interpolated in V^(1/3)) outside the corner where
-    # S*(V, theta) has its kink
-    corner = (th > math.radians(60)) & (V > 0.02)
-    inner = ~corner
-    assert inner.mean() > 0.9 and (inner & (th < math.radians(10)) & (q > 0.9)).any()
-    assert p_err(P, fresh["P"], V, S)[inner].max() < P_TARGET
-    # and close to the fold (q = 0.99, S* - S ~ 2e-4 S*), where an S* error d costs ~sqrt(d) in P;
-    # the documented sub-domain ends there (measured max 1.0e-4 at q = 0.995, 4.4e-4 at 0.9995)
-    v, t = V[inner], th[inner]
-    Sq = T.gap_from_q(0.99, v, np.minimum(sstar[inner], T.rupture_gap(tab, v, t)))
-    exact = np.array([solver.sliding(a, b, c, -1.0, 0.0) for a, b, c in zip(v, Sq, t)])
-    assert np.all(exact[:, 0] == 0)
-    assert p_err(T.sliding(tab, v, Sq, t)[0], exact[:, 1], v, Sq).max() < P_TARGET
+    assert (th > math.radians(60)).any() and (S > 0.99 * sstar).any()
+    assert p_err(P, fresh["P"], V, S).max() < P_TARGET
+    # and up to the fold itself, where P ~ P* - A sqrt(S* - S): an S* error d costs ~sqrt(d) in P,
+    # which is what the finer S* grid (TableSpec.s_refine) is for
+    for q in (0.999, 0.99999):
+        Sq = T.gap_from_q(q, V, np.minimum(sstar, T.rupture_gap(tab, V, th)))
+        exact = np.array([solver.sliding(a, b, c, -1.0, 0.0) for a, b, c in zip(V, Sq, th)])
+        assert np.all(exact[:, 0] == 0)
+        assert p_err(T.sliding(tab, V, Sq, th)[0], exact[:, 1], V, Sq).max() < P_TARGET, q
     # the build measured beta on other points; fresh points must not be far worse
     assert np.max(np.abs(beta / fresh["beta"] - 1)) < 2 * tab.err_beta_max
     s = T.rupture_gap(tab, V, th)
     assert np.max(np.abs(s / fresh["Sstar"] - 1)) < 2 * tab.err_Sstar_max
+
+
+def test_band_covers_the_branch_crossing(tab, solver):
+    """The exact band is where the table cannot reach the target, and only there.
+
+    Independently of the band's construction (the peak of the tabulated S*), theta_c(V)
+    is located from the exact solver (the jump of S*(theta)), and (a) lies inside the band;
+    (b) just outside the band's edges the interpolated P meets the target at every q;
+    (c) without the band, the table misses it near theta_c (so the band is needed)."""
+    from pendular.bridge import profile
+
+    for V in (0.03, 0.2, 0.7):
+        # bisect on the jump: S* rises towards theta_c from below and falls beyond it
+        lo, hi = math.radians(60.0), math.radians(85.0)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            h = 1e-7
+            if profile.rupture_nb(V, mid + h)[7] > profile.rupture_nb(V, mid - h)[7]:
+                lo = mid
+            else:
+                hi = mid
+        theta_c = 0.5 * (lo + hi)
+        x = math.log(V)
+        assert T._in_band_np(tab, np.array([x]), np.array([theta_c]))[0], V
+        c = int((x - tab.x0) / tab.hx)
+        edges = [T.theta_of_phi(tab.band_lo[c] - 1e-6, tab.t0, tab.t_max, tab.tk, tab.tm)]
+        if tab.band_hi[c] < tab.t_max:
+            edges.append(T.theta_of_phi(tab.band_hi[c] + 1e-6, tab.t0, tab.t_max, tab.tk, tab.tm))
+        q = np.linspace(0.05, 0.999, 12)
+        for t in edges:
+            sstar = profile.rupture_nb(V, t)[7]
+            Sq = T.gap_from_q(q, V, min(sstar, T.rupture_gap(tab, V, t)))
+            exact = np.array([solver.sliding(V, s, t, -1.0, 0.0) for s in Sq])
+            P, _ = T.sliding(tab, V, Sq, np.full(q.shape, t))
+            assert p_err(P, exact[:, 1], V, Sq).max() < P_TARGET, (V, math.degrees(t))
+    # (c) the table alone, 1 deg below theta_c at V = 0.2, q = 0.9
+    bare = tab._replace(band_lo=np.zeros(0), band_hi=np.zeros(0))
+    V = 0.2
+    t = math.radians(77.85 - 1.0)
+    S = T.gap_from_q(0.9, V, profile.rupture_nb(V, t)[7])
+    exact = solver.sliding(V, S, t, -1.0, 0.0)
+    P_bare = T.sliding_lookup(bare, V, S, t)[0]
+    P_band = T.sliding_lookup(tab, V, S, t)[0]
+    assert p_err(P_bare, exact[1], V, S) > P_TARGET
+    assert P_band == pytest.approx(exact[1], rel=1e-12)
 
 
 @pytest.mark.parametrize("V", [1e-8, 1e-4, 0.05])
@@ -111,8 +146,17 @@ def test_pinned_inversion_vs_exact_pinned_solver(tab, solver, fresh):
     assert good.mean() > 0.95
     # the exact pinned bridge at (V, S, beta) is the sliding one we started from
     np.testing.assert_allclose(exact[good, 3], th[ok][good], atol=1e-7)
-    assert np.max(np.abs(thp[ok][good] - exact[good, 3])) < 2 * tab.err_theta_max
-    np.testing.assert_allclose(Pp[ok][good], exact[good, 1], rtol=2 * tab.err_P_max)
+    dth = np.abs(thp[ok][good] - exact[good, 3])
+    assert dth.max() < 2 * tab.err_theta_max
+    # P~ = P(V, S, theta(V, S, beta)): the sliding P error plus the theta error carried by
+    # dP/dtheta. The second term dominates for small bridges, where beta depends on theta
+    # only at relative order V^(1/4) (measured: p_err of P~ up to 1.4e-4 at V ~ 1e-10)
+    v, s, t = V[ok][good], S[ok][good], exact[good, 3]
+    h = 1e-6
+    dPdth = (T.sliding(tab, v, s, np.minimum(t + h, tab.t_max))[0]
+             - T.sliding(tab, v, s, np.maximum(t - h, tab.t0))[0]) / (2 * h)
+    scale = np.maximum(np.abs(exact[good, 1]), 1.0 / T.pscale(v, s))
+    assert np.all(p_err(Pp[ok][good], exact[good, 1], v, s) <= P_TARGET + 1.1 * np.abs(dPdth) * dth / scale)
 
 
 def _evolver_rows():

@@ -41,6 +41,8 @@ def synthetic_table(V_min=1e-10, V_max=1.0, nx=24, nq=6, ntheta=32, theta_max=ma
     fields.update(
         x0=x[0], hx=(x[-1] - x[0]) / (nx - 1), hq=1.0 / (nq - 1), t0=0.0,
         ht=theta_max / (ntheta - 1), x_max=x[-1], t_max=theta_max,
+        hxs=(x[-1] - x[0]) / (nx - 1), hts=theta_max / (ntheta - 1),  # S* on the same grid
+        band_lo=np.zeros(0), band_hi=np.zeros(0),  # no branch crossing in the closed form
         p=np.ascontiguousarray(np.repeat(p0[:, None, :], nq, axis=1)),
         b=np.ascontiguousarray(np.repeat(b0[:, None, :], nq, axis=1)),
         s=np.ascontiguousarray(np.tile(1.0 + 0.5 * th, (nx, 1))),  # Willett's S*/V^(1/3)

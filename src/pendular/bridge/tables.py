@@ -72,10 +72,11 @@ import numba
 import numpy as np
 
 from pendular._jit import jit, pjit
+from pendular.bridge import profile as _exact
 from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-8"
+TABLE_FORMAT = "pendular-bridge-table-9"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -108,6 +109,7 @@ _X_TOL = 1e-12                             # relative slack on the x range (roun
 _R_TOL = 1e-12                             # S/S* slack (in T/T*) at the rupture gap itself
 _NEWTON_TOL = 1e-13                        # rad
 _NEWTON_MAXIT = 100
+BAND_MARGIN = 5.0                          # half-width of the exact band beyond theta_c, in phi cells of p
 
 
 class BridgeTable(NamedTuple):
@@ -117,7 +119,11 @@ class BridgeTable(NamedTuple):
     p_hat = P sqrt(S^2 + 2V/pi) and c_hat (module docstring); ``s`` (nx, ntheta)
     holds S*/V^(1/3); ``p0``, ``b0`` (nx, ntheta) are the S = 0 planes (copies for
     the fast path). ``ht`` is the node step in phi; ``tk`` = a of the theta map
-    (0: uniform theta). The other trailing floats are build
+    (0: uniform theta). ``s`` lives on its own grid, ``s_refine`` times finer in x and
+    phi than ``p`` (steps ``hxs``, ``hts``; every ``s_refine``-th node is a node of ``p``).
+    ``band_lo``, ``band_hi`` (nx - 1,): per x cell, the phi interval around the branch
+    crossing theta_c(V) where lookups at S > 0 go to the exact solver (``_in_band``);
+    empty (lo > hi) where S* has no interior maximum in theta. The other trailing floats are build
     metadata (see :func:`table_info`).
     """
 
@@ -147,6 +153,11 @@ class BridgeTable(NamedTuple):
     err_Sstar_rms: float
     tk: float = 0.0
     tm: float = 0.0
+    hxs: float = 0.0
+    hts: float = 0.0
+    band_frac: float = 0.0
+    band_lo: np.ndarray = np.zeros(0)
+    band_hi: np.ndarray = np.zeros(0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,6 +165,10 @@ class TableSpec:
     """Grid of a bridge table. Volumes in R^3, angles in radians.
 
     ``theta_stretch`` = a of the theta map (module docstring; 0 = uniform).
+    ``s_refine``: the S* field is tabulated that many times finer in x and theta than
+    P and beta. It is 2-D, so this is cheap, and near the fold an S* error d costs
+    about sqrt(d) in P (module docstring); its interpolation error falls like
+    s_refine^-4.
     ``check_theta_max`` bounds the theta range over which the interpolation error
     is measured (the documented accuracy domain); ``n_check`` random off-grid
     points (seeded by ``seed``) are compared with the exact solver.
@@ -171,8 +186,11 @@ class TableSpec:
     check_theta_max: float = math.radians(80.0)
     n_check: int = 2000
     seed: int = 20261214
+    s_refine: int = 3
 
     def __post_init__(self):
+        if not (isinstance(self.s_refine, int) and 1 <= self.s_refine <= 8):
+            raise DomainError(f"TableSpec s_refine = {self.s_refine!r} is outside the allowed range: an integer in [1, 8]")
         if not (0.0 < self.V_min < self.V_max):
             raise DomainError(f"TableSpec V_min = {self.V_min!r}, V_max = {self.V_max!r}: need 0 < V_min < V_max")
         for name in ("nx", "nq", "ntheta"):
@@ -413,12 +431,20 @@ def _sstar_eval(tab, x, theta):
     """(s_hat, ds_hat/dx, ds_hat/dtheta) with s_hat = S*/V^(1/3); x inside the table."""
     nx = tab.s.shape[0]
     nt = tab.s.shape[1]
-    ix, ux = stencil(x, tab.x0, tab.hx, nx)
+    ix, ux = stencil(x, tab.x0, tab.hxs, nx)
     ph, ph_t = _tmap(tab, theta)
-    it, ut = stencil(ph, tab.t0, tab.ht, nt)
-    wsx, dwsx = _swx(tab.hx, ux)
+    it, ut = stencil(ph, tab.t0, tab.hts, nt)
+    wsx, dwsx = _swx(tab.hxs, ux)
     v, vx, vt, _ = _sum2(tab.s, ix, wsx, dwsx, it, weights(ut), dweights(ut))
-    return v, vx / tab.hx, vt * ph_t / tab.ht
+    return v, vx / tab.hxs, vt * ph_t / tab.hts
+
+
+@jit
+def _sstar_value(tab, x, ph):
+    """s_hat = S*/V^(1/3) only, at x inside the table and mapped theta coordinate ph."""
+    ix, ux = stencil(x, tab.x0, tab.hxs, tab.s.shape[0])
+    it, ut = stencil(ph, tab.t0, tab.hts, tab.s.shape[1])
+    return _sum2v(tab.s, ix, _swx(tab.hxs, ux)[0], it, weights(ut))
 
 
 @jit
@@ -496,7 +522,7 @@ def _eval_values(tab, x, S, theta):
     it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wx = weights(ux)
     wt = weights(ut)
-    sh = _sum2v(tab.s, ix, _swx(tab.hx, ux)[0], it, wt)
+    sh = _sstar_value(tab, x, ph)
     ex = math.exp(-0.5 * x)
     r = math.log1p(S * ex) / math.log1p(sh * math.exp(x / 3.0) * ex)
     if r > 1.0:
@@ -532,6 +558,47 @@ def _dln_beta_ref_dx(V, S):
 
 
 @jit
+def _in_band(tab, x, ph):
+    """Whether (x = ln V, phi = mapped theta) lies in the exact band around the branch crossing.
+
+    Along theta_c(V) the rupture gap S*(V, theta) jumps (the stable branch switches
+    between two branches that cross there, see ``profile._fold``), so P at fixed q
+    is discontinuous in theta and no smooth interpolant reaches the table's
+    accuracy within a few cells of it. The band is where any interpolation stencil
+    touches the crossing (``_crossing_band``).
+    """
+    n = tab.band_lo.shape[0]
+    if n == 0:
+        return False
+    c = int((x - tab.x0) / tab.hx)
+    if c < 0:
+        c = 0
+    if c > n - 1:
+        c = n - 1
+    return tab.band_lo[c] <= ph <= tab.band_hi[c]
+
+
+@jit
+def _exact_status(code):
+    """Table status for a status of the exact solver (profile.OK / BEYOND_RUPTURE / other)."""
+    if code == _exact.OK:
+        return STATUS_OK
+    if code == _exact.BEYOND_RUPTURE:
+        return STATUS_RUPTURED
+    return STATUS_NO_CONVERGENCE
+
+
+@jit
+def _sliding_exact(V, S, theta):
+    """(P, beta, status) of the sliding bridge from the exact solver (inside the band)."""
+    o = _exact.sliding_nb(V, S, theta)
+    st = _exact_status(int(o[0]))
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    return o[1], o[2], STATUS_OK
+
+
+@jit
 def sliding_lookup(tab, V, S, theta):
     """Sliding bridge P(V,S,theta) [gamma/R] and beta(V,S,theta) [rad]: returns (P, beta, status).
 
@@ -541,6 +608,8 @@ def sliding_lookup(tab, V, S, theta):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     x = math.log(V)
+    if S > 0.0 and _in_band(tab, x, _tmap(tab, theta)[0]):
+        return _sliding_exact(V, S, theta)
     st, pv, bv = _eval_values(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
@@ -582,6 +651,10 @@ def rupture_lookup(tab, V, theta):
         return 0.0, STATUS_V_RANGE
     if x < tab.x0:
         x = tab.x0
+    if _in_band(tab, x, _tmap(tab, theta)[0]):
+        o = _exact.rupture_nb(V, theta)
+        st = _exact_status(int(o[0]))
+        return (o[7], st) if st == STATUS_OK else (0.0, st)
     sh, _, _ = _sstar_eval(tab, x, theta)
     return sh * math.exp(x / 3.0), STATUS_OK
 
@@ -667,9 +740,23 @@ def pinned_lookup(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     th, st, pv, _, _, _, _ = _pinned_core(tab, V, S, beta, theta_guess)
+    if S > 0.0 and st == STATUS_OK and _in_band(tab, math.log(V), _tmap(tab, th)[0]):
+        return _pinned_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, st
     return th, pv / _pscale(V, S), st
+
+
+@jit
+def _pinned_exact(tab, V, S, beta):
+    """(theta, P, status) of the pinned bridge from the exact solver (inside the band)."""
+    o = _exact.pinned_nb(V, S, beta)
+    st = _exact_status(int(o[0]))
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    if not (tab.t0 <= o[3] <= tab.t_max):
+        return 0.0, 0.0, STATUS_NO_CONVERGENCE  # the band lies well inside the theta range
+    return o[3], o[1], STATUS_OK
 
 
 @jit
@@ -802,8 +889,8 @@ def theta_of_phi(phi, theta_min, theta_max, a, m=0.0):
 
 
 def _swx_np(tab, ix, x):
-    """NumPy twin of :func:`_swx` (weights only), written as plain Lagrange on the nodes' V^(1/3)."""
-    xn = tab.x0 + tab.hx * (ix[..., None] + np.arange(4.0))
+    """NumPy twin of :func:`_swx` (weights only) on the S* grid, plain Lagrange on the nodes' V^(1/3)."""
+    xn = tab.x0 + tab.hxs * (ix[..., None] + np.arange(4.0))
     zn = np.exp(xn / 3.0)
     z = np.exp(np.asarray(x, dtype=np.float64) / 3.0)[..., None]
     w = np.ones(zn.shape)
@@ -879,7 +966,7 @@ def _values_np(tab, x, S, theta):
         ix, ux = stencil_np(xs, tab.x0, tab.hx, nx)
         it, ut = stencil_np(tmap_np(tab, ts), tab.t0, tab.ht, nt)
         wx, wt = weights_np(ux), weights_np(ut)
-        sstar = _gather2(tab.s, ix, _swx_np(tab, ix, xs), it, wt) * np.exp(xs / 3.0)
+        sstar = _sstar_np(tab, xs, ts)
         rv = np.sqrt(np.exp(xs))
         r = np.log1p(ss / rv) / np.log1p(sstar / rv)
         ok = r <= 1.0 + _R_TOL
@@ -907,11 +994,27 @@ def beta_ref(V, S):
     return np.sqrt(a / (np.sqrt(S * S + a) + S))
 
 
+def _in_band_np(tab, x, theta):
+    """NumPy twin of :func:`_in_band` (theta in rad, not mapped)."""
+    n = tab.band_lo.shape[0]
+    if n == 0:
+        return np.zeros(np.shape(x), dtype=bool)
+    c = np.clip(((np.asarray(x) - tab.x0) / tab.hx).astype(np.int64), 0, n - 1)
+    ph = tmap_np(tab, theta)
+    return (tab.band_lo[c] <= ph) & (ph <= tab.band_hi[c])
+
+
+def _exact_status_np(code):
+    return {_exact.OK: STATUS_OK, _exact.BEYOND_RUPTURE: STATUS_RUPTURED}.get(int(code), STATUS_NO_CONVERGENCE)
+
+
 def sliding_lookup_np(tab, V, S, theta):
     """NumPy twin of :func:`sliding_lookup` over broadcast arrays: (P, beta, status)."""
     V, S, theta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (V, S, theta)))
     st, x = _status_np(tab, V, S, theta)
     good = st == STATUS_OK
+    band = good & (S > 0) & _in_band_np(tab, x, theta)
+    good &= ~band
     P = np.zeros(V.shape)
     beta = np.zeros(V.shape)
     s2, p, b = _values_np(tab, x[good], S[good], theta[good])
@@ -920,6 +1023,11 @@ def sliding_lookup_np(tab, V, S, theta):
     Vg = V[good]
     P[good] = np.where(okk, p / pscale(Vg, S[good]), 0.0)
     beta[good] = np.where(okk, beta_ref(Vg, S[good]) * (1 + Vg ** 0.25 * b), 0.0)
+    for i in zip(*np.nonzero(band)):  # the exact solver, point by point
+        o = _exact.sliding_nb(V[i], S[i], theta[i])
+        st[i] = _exact_status_np(o[0])
+        if st[i] == STATUS_OK:
+            P[i], beta[i] = o[1], o[2]
     return P, beta, st
 
 
@@ -930,12 +1038,23 @@ def rupture_lookup_np(tab, V, theta):
     st[(st == STATUS_OK) & (x < tab.x0 - _X_TOL * (1.0 + abs(tab.x0)))] = STATUS_V_RANGE
     good = st == STATUS_OK
     xg = np.clip(x[good], tab.x0, tab.x_max)
-    nx, nt = tab.s.shape
-    ix, ux = stencil_np(xg, tab.x0, tab.hx, nx)
-    it, ut = stencil_np(tmap_np(tab, theta[good]), tab.t0, tab.ht, nt)
     out = np.zeros(V.shape)
-    out[good] = _gather2(tab.s, ix, _swx_np(tab, ix, xg), it, weights_np(ut)) * np.exp(xg / 3.0)
+    out[good] = _sstar_np(tab, xg, theta[good])
+    band = np.zeros(V.shape, dtype=bool)
+    band[good] = _in_band_np(tab, xg, theta[good])
+    for i in zip(*np.nonzero(band)):
+        o = _exact.rupture_nb(V[i], theta[i])
+        st[i] = _exact_status_np(o[0])
+        out[i] = o[7] if st[i] == STATUS_OK else 0.0
     return out, st
+
+
+def _sstar_np(tab, x, theta):
+    """NumPy twin of the S* field: S* [R] at x = ln V (inside the table) and theta [rad]."""
+    nx, nt = tab.s.shape
+    ix, _ = stencil_np(x, tab.x0, tab.hxs, nx)
+    it, ut = stencil_np(tmap_np(tab, theta), tab.t0, tab.hts, nt)
+    return _gather2(tab.s, ix, _swx_np(tab, ix, x), it, weights_np(ut)) * np.exp(x / 3.0)
 
 
 def pinned_lookup_np(tab, V, S, beta, nbisect=64):
@@ -982,6 +1101,14 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
     theta[good] = np.where(keep, th, 0.0)
     P[good] = np.where(keep, p / mg, 0.0)
     st[good] = sg
+    band = np.zeros(V.shape, dtype=bool)
+    band[good] = (Sg > 0) & (sg == STATUS_OK) & _in_band_np(tab, xg, th)
+    for i in zip(*np.nonzero(band)):
+        o = _exact.pinned_nb(V[i], S[i], beta[i])
+        st[i] = _exact_status_np(o[0])
+        if st[i] == STATUS_OK and not (tab.t0 <= o[3] <= tab.t_max):
+            st[i] = STATUS_NO_CONVERGENCE
+        theta[i], P[i] = (o[3], o[1]) if st[i] == STATUS_OK else (0.0, 0.0)
     return theta, P, st
 
 
@@ -1060,6 +1187,17 @@ def _axes(spec: TableSpec):
     return x, q, t
 
 
+def _sstar_axes(spec: TableSpec):
+    """x and theta nodes of the S* grid: ``s_refine`` times finer, through every node of ``_axes``."""
+    x, _, t = _axes(spec)
+    k = spec.s_refine
+    xs = np.linspace(x[0], x[-1], (spec.nx - 1) * k + 1)
+    ts = theta_of_phi(np.linspace(spec.theta_min, spec.theta_max, (spec.ntheta - 1) * k + 1), spec.theta_min,
+                      spec.theta_max, spec.theta_stretch, spec.theta_quad)
+    xs[::k], ts[::k] = x, t  # the coarse nodes exactly (their folds end the q lines)
+    return xs, ts
+
+
 def gap_from_q(q, V, sstar):
     """Gap S [R] at table coordinate q for volume V and rupture gap S* (inverse of the q mapping)."""
     rv = np.sqrt(V)
@@ -1130,34 +1268,44 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     t_start = time.perf_counter()
     rupture_grid, sliding_lines = _make_build_kernels(solver)
     x, q, t = _axes(spec)
+    xs, ts = _sstar_axes(spec)
+    k = spec.s_refine
     V = np.exp(x)
-    sstar = np.empty((spec.nx, spec.ntheta))
+    Vs = np.exp(xs)
+    sstar = np.empty((xs.size, ts.size))
     p = np.empty((spec.nx, spec.nq, spec.ntheta))
     b = np.empty_like(p)
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=spec.nx, desc="bridge table", unit="V")
+        bar = tqdm(total=xs.size + spec.nx, desc="bridge table", unit="V")
     try:
-        for i in range(spec.nx):
-            # one volume at a time (rupture folds, then the q lines) so the bar moves
-            fold = rupture_grid(np.full(spec.ntheta, V[i]), t)
+        folds = np.empty((xs.size, ts.size, 8))
+        for i in range(xs.size):
+            # the rupture folds on the fine S* grid, one volume at a time so the bar moves
+            fold = rupture_grid(np.full(ts.size, Vs[i]), ts)
             bad = (fold[:, 0] != 0) | ~np.all(np.isfinite(fold), axis=1) | ~(fold[:, 7] > 0)
             if bad.any():
-                k = int(np.flatnonzero(bad)[0])
-                _fail("rupture gap", V[i], np.nan, t[k], fold[k, 0])
+                j = int(np.flatnonzero(bad)[0])
+                _fail("rupture gap", Vs[i], np.nan, ts[j], fold[j, 0])
+            folds[i] = fold
             sstar[i] = fold[:, 7]
-            S = gap_from_q(q[None, :], V[i], sstar[i][:, None])
+            if bar is not None:
+                bar.update(1)
+        for i in range(spec.nx):
+            # then the q lines of each volume, ending at the fold bridges of the coarse nodes
+            fold = folds[i * k, ::k]
+            S = gap_from_q(q[None, :], V[i], fold[:, 7][:, None])
             S[:, 0] = 0.0
-            S[:, -1] = sstar[i]
+            S[:, -1] = fold[:, 7]
             # q = 1 is the fold itself (singular Jacobian there): take the fold bridge
             res = np.empty((spec.ntheta, spec.nq, 7))
             res[:, :-1] = sliding_lines(np.full(spec.ntheta, V[i]), t, np.ascontiguousarray(S[:, :-1]))
             res[:, -1] = fold[:, :7]
             bad = (res[:, :, 0] != 0) | ~np.all(np.isfinite(res[:, :, 1:3]), axis=2)
             if bad.any():
-                k, j = np.argwhere(bad)[0]
-                _fail("sliding bridge", V[i], S[k, j], t[k], res[k, j, 0])
+                m, j = np.argwhere(bad)[0]
+                _fail("sliding bridge", V[i], S[m, j], t[m], res[m, j, 0])
             p[i] = (res[:, :, 1] * pscale(V[i], S)).T
             b[i] = ((res[:, :, 2] / beta_ref(V[i], S) - 1.0) / V[i] ** 0.25).T
             if bar is not None:
@@ -1165,7 +1313,7 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     finally:
         if bar is not None:
             bar.close()
-    tab = _assemble(spec, p, b, sstar / np.cbrt(V)[:, None], build_time_s=0.0)
+    tab = _assemble(spec, p, b, sstar / np.cbrt(Vs)[:, None], build_time_s=0.0)
     errors = measure_errors(tab, spec, solver, kernels=(rupture_grid, sliding_lines))
     build_time = time.perf_counter() - t_start
     return tab._replace(build_time_s=build_time, **errors)
@@ -1173,9 +1321,16 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
 
 def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     x, q, t = _axes(spec)
+    shapes = {"p": ((spec.nx, spec.nq, spec.ntheta), np.shape(p)), "b": ((spec.nx, spec.nq, spec.ntheta), np.shape(b)),
+              "s": (tuple(a.size for a in _sstar_axes(spec)), np.shape(s))}
+    for name, (want, got) in shapes.items():
+        if tuple(got) != want:
+            raise DomainError(f"table array {name} has shape {tuple(got)}, the spec needs {want}")
     fields = dict(
         x0=float(x[0]), hx=float(x[1] - x[0]), hq=float(q[1] - q[0]), t0=float(t[0]),
         ht=float((spec.theta_max - spec.theta_min) / (spec.ntheta - 1)),
+        hxs=float(x[1] - x[0]) / spec.s_refine,
+        hts=float((spec.theta_max - spec.theta_min) / (spec.ntheta - 1)) / spec.s_refine,
         tk=float(spec.theta_stretch), tm=float(spec.theta_quad),
         x_max=float(x[-1]), t_max=float(t[-1]),
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
@@ -1185,8 +1340,40 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
         err_P_max=np.nan, err_P_rms=np.nan, err_P0_max=np.nan, err_beta_max=np.nan, err_beta_rms=np.nan,
         err_theta_max=np.nan, err_theta_rms=np.nan, err_Sstar_max=np.nan, err_Sstar_rms=np.nan,
     )
+    fields["band_lo"], fields["band_hi"] = _crossing_band(fields["s"], spec)
     fields.update(meta)
     return BridgeTable(**fields)
+
+
+def _crossing_band(s, spec: TableSpec):
+    """Per x cell of ``p``, the phi interval [lo, hi] of lookups that use the exact solver.
+
+    s: S*/V^(1/3) on the S* grid. Where S*(theta) at a node volume peaks inside the
+    theta range, the peak is the branch crossing theta_c(V) (S* jumps there; below
+    it rises like -sqrt(theta_c - theta)): measured 84.4 deg at V = 0.019, 80.2 deg
+    at 0.1, 73.1 deg at 0.52, 68.9 deg at 1. Node volumes without an interior
+    peak count as theta_c = theta_max if a neighbour has one (the curve leaves
+    the table there). A cell's interval spans theta_c of the four nodes of its x
+    stencil, widened by ``BAND_MARGIN`` cells of the p grid in phi on both sides
+    (the theta stencil reaches two cells; the margin is checked in the tests).
+    """
+    k = spec.s_refine
+    nts = s.shape[1]
+    ht = (spec.theta_max - spec.theta_min) / (spec.ntheta - 1)
+    rows = s[::k]
+    j = np.argmax(rows, axis=1)
+    has = j < nts - 1
+    phic = spec.theta_min + j * (ht / k)
+    lo = np.full(spec.nx - 1, 10.0)  # empty: lo > hi (phi lies in [0, pi/2])
+    hi = np.full(spec.nx - 1, -10.0)
+    for c in range(spec.nx - 1):
+        nodes = np.arange(max(c - 1, 0), min(c + 3, spec.nx))
+        if not has[nodes].any():
+            continue
+        pc = np.where(has[nodes], phic[nodes], spec.theta_max)
+        lo[c] = pc.min() - BAND_MARGIN * ht
+        hi[c] = pc.max() + BAND_MARGIN * ht
+    return lo, hi
 
 
 def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver: SolverFns, *, kernels=None):
@@ -1247,7 +1434,8 @@ def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns, *, kern
     def rms(a):
         return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
 
-    return dict(n_check=float(V.size), err_P_max=float(eP.max()), err_P_rms=rms(eP),
+    band = _in_band_np(tab, np.log(V), th) & (S > 0)
+    return dict(n_check=float(V.size), band_frac=float(band.mean()), err_P_max=float(eP.max()), err_P_rms=rms(eP),
                 err_P0_max=float(eP[zero].max()) if zero.any() else float("nan"),
                 err_beta_max=float(eb.max()), err_beta_rms=rms(eb),
                 err_theta_max=float(et.max()) if et.size else float("nan"), err_theta_rms=rms(et),
@@ -1273,7 +1461,7 @@ def cache_path(spec: TableSpec, solver_version: str) -> Path:
     return cache_dir() / f"bridge_table_{h}.npz"
 
 
-_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0")]
+_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0", "band_lo", "band_hi")]
 
 
 def save_table(tab: BridgeTable, path: Path, spec: TableSpec, solver_version: str) -> None:
@@ -1304,8 +1492,10 @@ def load_table(path: Path) -> BridgeTable:
             raise DomainError(f"table file {path} has fields {names}, expected {_FLOAT_FIELDS}")
         floats = dict(zip(names, (float(v) for v in z["floats"])))
         p, b, s = (np.ascontiguousarray(z[k], dtype=np.float64) for k in ("p", "b", "s"))
+        spec = TableSpec(**json.loads(str(z["spec"])))
+    lo, hi = _crossing_band(s, spec)
     return BridgeTable(p=p, b=b, s=s, p0=np.ascontiguousarray(p[:, 0, :]), b0=np.ascontiguousarray(b[:, 0, :]),
-                       **floats)
+                       band_lo=lo, band_hi=hi, **floats)
 
 
 def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
@@ -1330,15 +1520,18 @@ def table_info(tab: BridgeTable) -> dict:
     nx, nq, nt = tab.p.shape
     return {
         "grid": {"nx": nx, "nq": nq, "ntheta": nt, "hx": tab.hx, "htheta_deg": math.degrees(tab.ht),
-                 "theta_stretch": tab.tk, "theta_quad": tab.tm},
+                 "theta_stretch": tab.tk, "theta_quad": tab.tm,
+                 "Sstar_grid": list(tab.s.shape)},
         "domain": {"V_min": math.exp(tab.x0), "V_max": math.exp(tab.x_max),
                    "theta_min_deg": math.degrees(tab.t0), "theta_max_deg": math.degrees(tab.t_max),
                    "S": "0 .. S*(V, theta) (exact rupture gap)",
-                   "small_volume": "V < V_min at S = 0 via matched asymptotics"},
+                   "small_volume": "V < V_min at S = 0 via matched asymptotics",
+                   "exact_band": "S > 0 within a few cells of the branch crossing theta_c(V): exact solver"},
         "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes) / 1e6,
         "build_time_s": tab.build_time_s,
         "errors": {
             "n_points": int(tab.n_check), "theta_max_deg": math.degrees(tab.check_theta_max),
+            "fraction_by_exact_solver": tab.band_frac,
             "P_rel_max": tab.err_P_max, "P_rel_rms": tab.err_P_rms, "P_rel_max_S0": tab.err_P0_max,
             "beta_rel_max": tab.err_beta_max, "beta_rel_rms": tab.err_beta_rms,
             "theta_abs_max_rad": tab.err_theta_max, "theta_abs_rms_rad": tab.err_theta_rms,

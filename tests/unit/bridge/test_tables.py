@@ -312,7 +312,8 @@ def test_table_info(tab):
     info = T.table_info(tab)
     assert info["grid"] == {"nx": SPEC.nx, "nq": SPEC.nq, "ntheta": SPEC.ntheta,
                             "hx": tab.hx, "htheta_deg": math.degrees(tab.ht), "theta_stretch": SPEC.theta_stretch,
-                            "theta_quad": SPEC.theta_quad}
+                            "theta_quad": SPEC.theta_quad,
+                            "Sstar_grid": [(SPEC.nx - 1) * SPEC.s_refine + 1, (SPEC.ntheta - 1) * SPEC.s_refine + 1]}
     assert info["domain"]["V_min"] == pytest.approx(SPEC.V_min)
     err = info["errors"]
     assert err["n_points"] == SPEC.n_check
@@ -340,7 +341,7 @@ def test_s0_fast_path_matches_general_path(tab):
 @pytest.mark.parametrize("k, m", [(0.0, 0.0), (0.18, 0.0), (2.5, 0.0), (0.0, 0.5), (0.3, 0.5), (2.5, 0.9)])
 def test_theta_mapping_inverse_and_slope(k, m):
     # phi(theta) maps the theta nodes onto a uniform grid; its inverse and slope are closed forms
-    spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k, theta_quad=m)
+    spec = T.TableSpec(nx=8, nq=5, ntheta=9, theta_stretch=k, theta_quad=m, s_refine=1)
     tab = T._assemble(spec, np.zeros((8, 5, 9)), np.zeros((8, 5, 9)), np.ones((8, 9)), build_time_s=0.0)
     assert (tab.tk, tab.tm) == (k, m)
     _, _, t = T._axes(spec)
@@ -398,9 +399,9 @@ def test_rupture_gap_weights_cubic_in_cube_root_of_V():
         np.testing.assert_allclose(dw, fd, rtol=1e-6, atol=1e-8)
     # the NumPy twin (plain Lagrange on the nodes' V^(1/3)) agrees
     tab = T._assemble(SPEC, np.zeros((SPEC.nx, SPEC.nq, SPEC.ntheta)), np.zeros((SPEC.nx, SPEC.nq, SPEC.ntheta)),
-                      np.ones((SPEC.nx, SPEC.ntheta)), build_time_s=0.0)
+                      np.ones(tuple(a.size for a in T._sstar_axes(SPEC))), build_time_s=0.0)
     x = np.linspace(tab.x0, tab.x_max, 101)
-    ix, ux = T.stencil_np(x, tab.x0, tab.hx, SPEC.nx)
+    ix, ux = T.stencil_np(x, tab.x0, tab.hxs, tab.s.shape[0])
     wn = T._swx_np(tab, ix, x)
-    wk = np.array([T._swx(tab.hx, u)[0] for u in ux])
+    wk = np.array([T._swx(tab.hxs, u)[0] for u in ux])
     np.testing.assert_allclose(wk, wn, rtol=1e-11, atol=1e-13)
