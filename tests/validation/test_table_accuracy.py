@@ -104,6 +104,14 @@ def test_band_covers_the_branch_crossing(tab, solver):
             exact = np.array([solver.sliding(V, s, t, -1.0, 0.0) for s in Sq])
             P, _ = T.sliding(tab, V, Sq, np.full(q.shape, t))
             assert p_err(P, exact[:, 1], V, Sq).max() < P_TARGET, (V, math.degrees(t))
+            # dP/dV: interpolated just outside, central difference of exact solves just inside
+            inside = t + (2e-6 if t < theta_c else -2e-6)
+            assert T._in_band_np(tab, np.array([x]), np.array([inside]))[0]
+            for s_ in Sq[[2, 6, 10]]:
+                _, d_out, st_out = T.sliding_dPdV(tab, V, s_, t)
+                _, d_in, st_in = T.sliding_dPdV(tab, V, s_, inside)
+                assert st_out == st_in == 0
+                assert d_in == pytest.approx(d_out, rel=1e-3), (V, math.degrees(t), s_)
     # (c) the table alone, 1 deg below theta_c at V = 0.2, q = 0.9
     bare = tab._replace(band_lo=np.zeros(0), band_hi=np.zeros(0))
     V = 0.2

@@ -39,7 +39,20 @@ full relative accuracy (interpolating beta itself would bury it under the
 interpolation error of the theta-free part at small V); and on (nx, ntheta)
 s_hat = S*/V^(1/3). Interpolation is local tensor-product cubic Lagrange
 (O(h^4)); along x, s_hat is a cubic in V^(1/3) instead of ln V (``_swx``);
-S = 0 uses a 2-D fast path.
+S = 0 uses a 2-D fast path. s_hat lives on its own grid, ``TableSpec.s_refine``
+(default 3) times finer in x and phi: near the fold an S* error d costs ~sqrt(d)
+in P, so S* must be good to ~1e-7 for P to be good to 1e-4 up to S*.
+
+The exact band. Along a curve theta_c(V) (84 deg at V = 0.02, 80 deg at 0.1,
+73 deg at 0.5, 69 deg at 1) the stable branch of the constant-volume family
+passes through a crossing with a second branch, and which one continues it
+switches there: S*(V, theta) jumps, and below theta_c rises like
+-sqrt(theta_c - theta) (``profile._fold``). P at fixed q is then discontinuous in
+theta and no smooth interpolant reaches 1e-4 within a few cells of it. Lookups
+at S > 0 whose (V, theta) lies within ``BAND_MARGIN`` p cells of theta_c
+(``_in_band``; about 2 % of the default domain) call the exact solver instead
+(``profile.sliding_nb`` / ``pinned_nb`` / ``rupture_nb``, ~0.1-2 ms each; dP/dV
+by a central difference of three exact solves).
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
 are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
@@ -206,7 +219,7 @@ class TableSpec:
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000),
+    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000, s_refine=2),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
@@ -598,6 +611,43 @@ def _sliding_exact(V, S, theta):
     return o[1], o[2], STATUS_OK
 
 
+_FD_REL = 1e-6  # relative volume step of the exact dP/dV in the band (solver P good to ~1e-11)
+
+
+@jit
+def _sliding_dPdV_exact(V, S, theta):
+    """(P, dP/dV, status) from the exact solver: central difference in V, one-sided where
+    V - h has ruptured (S* grows with V, so V + h never has)."""
+    o = _exact.sliding_nb(V, S, theta)
+    st = _exact_status(int(o[0]))
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    h = _FD_REL * V
+    op = _exact.sliding_nb(V + h, S, theta)
+    om = _exact.sliding_nb(V - h, S, theta)
+    if op[0] != _exact.OK:
+        return 0.0, 0.0, STATUS_NO_CONVERGENCE
+    if om[0] == _exact.OK:
+        return o[1], (op[1] - om[1]) / (2.0 * h), STATUS_OK
+    return o[1], (op[1] - o[1]) / h, STATUS_OK
+
+
+@jit
+def _pinned_dPdV_exact(tab, V, S, beta):
+    """(theta, P~, dP~/dV at fixed S, beta, status) from the exact pinned solver."""
+    th, P, st = _pinned_exact(tab, V, S, beta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, 0.0, st
+    h = _FD_REL * V
+    op = _exact.pinned_nb(V + h, S, beta)
+    om = _exact.pinned_nb(V - h, S, beta)
+    if op[0] != _exact.OK:
+        return 0.0, 0.0, 0.0, STATUS_NO_CONVERGENCE
+    if om[0] == _exact.OK:
+        return th, P, (op[1] - om[1]) / (2.0 * h), STATUS_OK
+    return th, P, (op[1] - P) / h, STATUS_OK
+
+
 @jit
 def sliding_lookup(tab, V, S, theta):
     """Sliding bridge P(V,S,theta) [gamma/R] and beta(V,S,theta) [rad]: returns (P, beta, status).
@@ -628,6 +678,8 @@ def sliding_dPdV(tab, V, S, theta):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     x = math.log(V)
+    if S > 0.0 and _in_band(tab, x, _tmap(tab, theta)[0]):
+        return _sliding_dPdV_exact(V, S, theta)
     st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
@@ -769,6 +821,8 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, 0.0, st
     th, st, pv, px, pt, bx, bt = _pinned_core(tab, V, S, beta, theta_guess)
+    if S > 0.0 and st == STATUS_OK and _in_band(tab, math.log(V), _tmap(tab, th)[0]):
+        return _pinned_dPdV_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, 0.0, st
     d = _pscale(V, S)
