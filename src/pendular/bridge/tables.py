@@ -49,7 +49,7 @@ passes through a crossing with a second branch, and which one continues it
 switches there: S*(V, theta) jumps, and below theta_c rises like
 -sqrt(theta_c - theta) (``profile._fold``). P at fixed q is then discontinuous in
 theta and no smooth interpolant reaches 1e-4 within a few cells of it. Lookups
-at S > 0 whose (V, theta) lies within ``BAND_MARGIN`` p cells of theta_c
+at S > 0 whose (V, theta) lies within ``TableSpec.band_margin_deg`` of theta_c
 (``_in_band``; about 2 % of the default domain) call the exact solver instead
 (``profile.sliding_nb`` / ``pinned_nb`` / ``rupture_nb``, ~0.1-2 ms each; dP/dV
 by a central difference of three exact solves).
@@ -122,7 +122,6 @@ _X_TOL = 1e-12                             # relative slack on the x range (roun
 _R_TOL = 1e-12                             # S/S* slack (in T/T*) at the rupture gap itself
 _NEWTON_TOL = 1e-13                        # rad
 _NEWTON_MAXIT = 100
-BAND_MARGIN = 5.0                          # half-width of the exact band beyond theta_c, in phi cells of p
 
 
 class BridgeTable(NamedTuple):
@@ -169,6 +168,7 @@ class BridgeTable(NamedTuple):
     hxs: float = 0.0
     hts: float = 0.0
     band_frac: float = 0.0
+    r_exact: float = 2.0
     band_lo: np.ndarray = np.zeros(0)
     band_hi: np.ndarray = np.zeros(0)
 
@@ -178,6 +178,11 @@ class TableSpec:
     """Grid of a bridge table. Volumes in R^3, angles in radians.
 
     ``theta_stretch`` = a of the theta map (module docstring; 0 = uniform).
+    ``band_margin_deg``: half-width [deg of the mapped theta] of the exact band beyond
+    the branch crossing theta_c(V) (``_crossing_band``). ``q_exact`` < 1: lookups with
+    q > q_exact (the last (1 - q_exact)^2 of T/T*, next to the fold) and beyond the
+    tabulated S* also go to the exact solver (the fine preset's 1e-6 needs it there:
+    an S* error d costs ~sqrt(d) in P at the fold).
     ``s_refine``: the S* field is tabulated that many times finer in x and theta than
     P and beta. It is 2-D, so this is cheap, and near the fold an S* error d costs
     about sqrt(d) in P (module docstring); its interpolation error falls like
@@ -200,8 +205,14 @@ class TableSpec:
     n_check: int = 2000
     seed: int = 20261214
     s_refine: int = 3
+    band_margin_deg: float = 6.75
+    q_exact: float = 1.0
 
     def __post_init__(self):
+        if not (0.0 <= self.band_margin_deg <= 30.0):
+            raise DomainError(f"TableSpec band_margin_deg = {self.band_margin_deg!r} is outside the allowed range [0, 30]")
+        if not (0.5 <= self.q_exact <= 1.0):
+            raise DomainError(f"TableSpec q_exact = {self.q_exact!r} is outside the allowed range [0.5, 1]")
         if not (isinstance(self.s_refine, int) and 1 <= self.s_refine <= 8):
             raise DomainError(f"TableSpec s_refine = {self.s_refine!r} is outside the allowed range: an integer in [1, 8]")
         if not (0.0 < self.V_min < self.V_max):
@@ -219,7 +230,7 @@ class TableSpec:
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000, s_refine=2),
+    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000, s_refine=2, q_exact=0.999),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
@@ -578,7 +589,7 @@ def _in_band(tab, x, ph):
     between two branches that cross there, see ``profile._fold``), so P at fixed q
     is discontinuous in theta and no smooth interpolant reaches the table's
     accuracy within a few cells of it. The band is where any interpolation stencil
-    touches the crossing (``_crossing_band``).
+    touches the crossing, widened by ``TableSpec.band_margin_deg`` (``_crossing_band``).
     """
     n = tab.band_lo.shape[0]
     if n == 0:
@@ -589,6 +600,24 @@ def _in_band(tab, x, ph):
     if c > n - 1:
         c = n - 1
     return tab.band_lo[c] <= ph <= tab.band_hi[c]
+
+
+@jit
+def _needs_exact(tab, x, S, theta):
+    """Whether a lookup at S > 0 goes to the exact solver: inside the band around the branch
+    crossing, or (tables with ``q_exact`` < 1) within the fold layer q > q_exact, or beyond
+    the tabulated S* (so that the exact solver decides rupture there as well)."""
+    if not (S > 0.0):
+        return False
+    ph = _tmap(tab, theta)[0]
+    if _in_band(tab, x, ph):
+        return True
+    if tab.r_exact > 1.0:
+        return False
+    xe = x if x > tab.x0 else tab.x0
+    ex = math.exp(-0.5 * xe)
+    r = math.log1p(S * ex) / math.log1p(_sstar_value(tab, xe, ph) * math.exp(xe / 3.0) * ex)
+    return r > tab.r_exact
 
 
 @jit
@@ -658,7 +687,7 @@ def sliding_lookup(tab, V, S, theta):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     x = math.log(V)
-    if S > 0.0 and _in_band(tab, x, _tmap(tab, theta)[0]):
+    if _needs_exact(tab, x, S, theta):
         return _sliding_exact(V, S, theta)
     st, pv, bv = _eval_values(tab, x, S, theta)
     if st != STATUS_OK:
@@ -678,7 +707,7 @@ def sliding_dPdV(tab, V, S, theta):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     x = math.log(V)
-    if S > 0.0 and _in_band(tab, x, _tmap(tab, theta)[0]):
+    if _needs_exact(tab, x, S, theta):
         return _sliding_dPdV_exact(V, S, theta)
     st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, theta)
     if st != STATUS_OK:
@@ -792,7 +821,7 @@ def pinned_lookup(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     th, st, pv, _, _, _, _ = _pinned_core(tab, V, S, beta, theta_guess)
-    if S > 0.0 and st == STATUS_OK and _in_band(tab, math.log(V), _tmap(tab, th)[0]):
+    if st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
         return _pinned_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, st
@@ -821,7 +850,7 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, 0.0, st
     th, st, pv, px, pt, bx, bt = _pinned_core(tab, V, S, beta, theta_guess)
-    if S > 0.0 and st == STATUS_OK and _in_band(tab, math.log(V), _tmap(tab, th)[0]):
+    if st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
         return _pinned_dPdV_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, 0.0, st
@@ -1058,6 +1087,19 @@ def _in_band_np(tab, x, theta):
     return (tab.band_lo[c] <= ph) & (ph <= tab.band_hi[c])
 
 
+def _needs_exact_np(tab, x, S, theta):
+    """NumPy twin of :func:`_needs_exact` (arrays; x inside the table's range where S > 0)."""
+    x, S, theta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (x, S, theta)))
+    out = (S > 0) & _in_band_np(tab, x, theta)
+    if tab.r_exact <= 1.0:
+        rest = (S > 0) & ~out
+        xe = np.maximum(x[rest], tab.x0)
+        rv = np.exp(0.5 * xe)
+        r = np.log1p(S[rest] / rv) / np.log1p(_sstar_np(tab, xe, theta[rest]) / rv)
+        out[rest] = r > tab.r_exact
+    return out
+
+
 def _exact_status_np(code):
     return {_exact.OK: STATUS_OK, _exact.BEYOND_RUPTURE: STATUS_RUPTURED}.get(int(code), STATUS_NO_CONVERGENCE)
 
@@ -1067,7 +1109,8 @@ def sliding_lookup_np(tab, V, S, theta):
     V, S, theta = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (V, S, theta)))
     st, x = _status_np(tab, V, S, theta)
     good = st == STATUS_OK
-    band = good & (S > 0) & _in_band_np(tab, x, theta)
+    band = np.zeros(V.shape, dtype=bool)
+    band[good] = _needs_exact_np(tab, x[good], S[good], theta[good])
     good &= ~band
     P = np.zeros(V.shape)
     beta = np.zeros(V.shape)
@@ -1156,7 +1199,7 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
     P[good] = np.where(keep, p / mg, 0.0)
     st[good] = sg
     band = np.zeros(V.shape, dtype=bool)
-    band[good] = (Sg > 0) & (sg == STATUS_OK) & _in_band_np(tab, xg, th)
+    band[good] = (sg == STATUS_OK) & _needs_exact_np(tab, xg, Sg, th)
     for i in zip(*np.nonzero(band)):
         o = _exact.pinned_nb(V[i], S[i], beta[i])
         st[i] = _exact_status_np(o[0])
@@ -1395,6 +1438,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
         err_theta_max=np.nan, err_theta_rms=np.nan, err_Sstar_max=np.nan, err_Sstar_rms=np.nan,
     )
     fields["band_lo"], fields["band_hi"] = _crossing_band(fields["s"], spec)
+    fields["r_exact"] = 1.0 - (1.0 - spec.q_exact) ** 2 if spec.q_exact < 1.0 else 2.0
     fields.update(meta)
     return BridgeTable(**fields)
 
@@ -1408,8 +1452,10 @@ def _crossing_band(s, spec: TableSpec):
     at 0.1, 73.1 deg at 0.52, 68.9 deg at 1. Node volumes without an interior
     peak count as theta_c = theta_max if a neighbour has one (the curve leaves
     the table there). A cell's interval spans theta_c of the four nodes of its x
-    stencil, widened by ``BAND_MARGIN`` cells of the p grid in phi on both sides
-    (the theta stencil reaches two cells; the margin is checked in the tests).
+    stencil, widened by ``spec.band_margin_deg`` (in phi) on both sides: the theta
+    stencil reaches two cells, and S* falls like a square root towards theta_c,
+    which spoils its interpolation several degrees below (the margin is checked in
+    the tests).
     """
     k = spec.s_refine
     nts = s.shape[1]
@@ -1425,8 +1471,8 @@ def _crossing_band(s, spec: TableSpec):
         if not has[nodes].any():
             continue
         pc = np.where(has[nodes], phic[nodes], spec.theta_max)
-        lo[c] = pc.min() - BAND_MARGIN * ht
-        hi[c] = pc.max() + BAND_MARGIN * ht
+        lo[c] = pc.min() - math.radians(spec.band_margin_deg)
+        hi[c] = pc.max() + math.radians(spec.band_margin_deg)
     return lo, hi
 
 
@@ -1488,7 +1534,7 @@ def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns, *, kern
     def rms(a):
         return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
 
-    band = _in_band_np(tab, np.log(V), th) & (S > 0)
+    band = _needs_exact_np(tab, np.log(V), S, th)
     return dict(n_check=float(V.size), band_frac=float(band.mean()), err_P_max=float(eP.max()), err_P_rms=rms(eP),
                 err_P0_max=float(eP[zero].max()) if zero.any() else float("nan"),
                 err_beta_max=float(eb.max()), err_beta_rms=rms(eb),
