@@ -230,7 +230,7 @@ class TableSpec:
 
 PRESETS: dict[str, TableSpec] = {
     "default": TableSpec(),
-    "fine": TableSpec(nx=192, nq=72, ntheta=192, n_check=3000, s_refine=2, q_exact=0.999),
+    "fine": TableSpec(nx=192, nq=96, ntheta=192, n_check=3000, s_refine=2, q_exact=0.999),
 }
 """Named grids. The errors they reach are measured at build time (``table_info``)."""
 
