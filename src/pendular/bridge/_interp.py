@@ -5,9 +5,16 @@ is the cubic through the four nodes ``s..s+3`` around the cell holding ``x``
 (``s = i - 1`` inside, shifted inwards at the two edges). The interpolant is
 continuous, reproduces cubics exactly and has an O(h^4) error; its derivative is
 O(h^3) and jumps by O(h^3) at nodes. Node values are reproduced exactly.
+
+:func:`tensor_sum3` is the 64-point value sum of a 3-D table written with 4-wide
+vector loads along the last axis (numba leaves LLVM's SLP vectoriser off, so the
+scalar form stays scalar): the same interpolant, summed in another order.
 """
 
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from pendular._jit import jit
 
@@ -84,3 +91,58 @@ def dweights_np(u):
             rest = [m for m in others if m != j]
             w[..., k] += (u - nodes[rest[0]]) * (u - nodes[rest[1]]) / den
     return w
+
+
+@intrinsic
+def tensor_sum3(typingctx, a, ix, iq, it, wx, wq, wt):
+    """sum_ijk wx[i] wq[j] wt[k] a[ix+i, iq+j, it+k] for a C-contiguous float64 3-D array ``a``.
+
+    The 16 rows a[ix+i, iq+j, it:it+4] are loaded as 4-vectors and accumulated with
+    fused multiply-adds weighted by wx[i] wq[j]; the last step dots the accumulator
+    with ``wt``. Same value as the nested scalar sums up to round-off (another
+    summation order, ~1 ulp of the largest term), about 2.5x fewer instructions.
+    No bounds check: the stencil (``stencil``) keeps ix..ix+3 etc. inside the array.
+    """
+    if not (isinstance(a, types.Array) and a.ndim == 3 and a.layout == "C" and a.dtype == types.float64):
+        return None
+    if not all(isinstance(w, types.UniTuple) and w.count == 4 and w.dtype == types.float64 for w in (wx, wq, wt)):
+        return None
+    sig = types.float64(a, ix, iq, it, wx, wq, wt)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        _, nq, nt = cgutils.unpack_tuple(builder, ary.shape, 3)
+        i0, j0, k0 = (context.cast(builder, v, t, types.intp) for v, t in zip(args[1:4], signature.args[1:4]))
+        wxs, wqs, wts = ([builder.extract_value(w, m) for m in range(4)] for w in args[4:7])
+        vty = ir.VectorType(ir.DoubleType(), 4)
+        vfma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty, vty, vty]),
+                                              "llvm.fma.v4f64")
+        i32 = ir.IntType(32)
+        acc = None
+        for i in range(4):
+            row_i = builder.mul(builder.add(i0, ir.Constant(i0.type, i)), nq)
+            for j in range(4):
+                off = builder.add(builder.mul(builder.add(row_i, builder.add(j0, ir.Constant(j0.type, j))), nt), k0)
+                ptr = builder.bitcast(builder.gep(ary.data, [off]), vty.as_pointer())
+                v = builder.load(ptr, align=8)
+                w = builder.fmul(wxs[i], wqs[j])
+                wv = builder.insert_element(ir.Constant(vty, ir.Undefined), w, ir.Constant(i32, 0))
+                wv = builder.shuffle_vector(wv, ir.Constant(vty, ir.Undefined), ir.Constant(ir.VectorType(i32, 4), [0] * 4))
+                acc = builder.fmul(wv, v) if acc is None else builder.call(vfma, [wv, v, acc])
+        r = builder.fmul(builder.extract_element(acc, ir.Constant(i32, 0)), wts[0])
+        for k in range(1, 4):
+            r = builder.fma(builder.extract_element(acc, ir.Constant(i32, k)), wts[k], r)
+        return r
+
+    return sig, codegen
+
+
+def tensor_sum3_np(a, ix, wx, iq, wq, it, wt):
+    """NumPy twin of :func:`tensor_sum3` for arrays of points (weights of shape (..., 4))."""
+    out = np.zeros(np.shape(ix))
+    for i in range(4):
+        for j in range(4):
+            for k in range(4):
+                out += wx[..., i] * wq[..., j] * wt[..., k] * a[ix + i, iq + j, it + k]
+    return out
+

@@ -72,7 +72,7 @@ import numba
 import numpy as np
 
 from pendular._jit import jit, pjit
-from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
+from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, tensor_sum3, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
 TABLE_FORMAT = "pendular-bridge-table-8"
@@ -319,6 +319,31 @@ def _tmap(tab, theta):
 
 
 @jit
+def _swx_consts(hx):
+    """Loop invariants of :func:`_swx` for x-step ``hx``: (c = hx/3, rho, rho^2, rho^3, 1/den_0..3)."""
+    c = hx / 3.0
+    r1 = math.exp(c)
+    r2 = r1 * r1
+    r3 = r2 * r1
+    d0 = 1.0 / ((1.0 - r1) * (1.0 - r2) * (1.0 - r3))
+    d1 = 1.0 / ((r1 - 1.0) * (r1 - r2) * (r1 - r3))
+    d2 = 1.0 / ((r2 - 1.0) * (r2 - r1) * (r2 - r3))
+    d3 = 1.0 / ((r3 - 1.0) * (r3 - r1) * (r3 - r2))
+    return c, r1, r2, r3, d0, d1, d2, d3
+
+
+@jit
+def _swx_w(k, z):
+    """The four weights of :func:`_swx` at z = exp(c ux), from the constants ``k`` of :func:`_swx_consts`."""
+    _, r1, r2, r3, d0, d1, d2, d3 = k
+    a0 = z - 1.0
+    a1 = z - r1
+    a2 = z - r2
+    a3 = z - r3
+    return (a1 * a2 * a3 * d0, a0 * a2 * a3 * d1, a0 * a1 * a3 * d2, a0 * a1 * a2 * d3)
+
+
+@jit
 def _swx(hx, ux):
     """x-weights of the S* field: cubic Lagrange in z = V^(1/3) on the stencil's 4 x-nodes.
 
@@ -327,23 +352,18 @@ def _swx(hx, ux):
     polynomial in V^(1/3) (the small-bridge expansion), not in ln V: in z its
     interpolation error is 10 - 70 times smaller at V > 1e-2, and near the fold an
     error d in S* costs ~sqrt(d) in P. Nodes are z = rho^k (k = 0..3, rho = e^(hx/3))
-    relative to the first; the denominators are loop-invariant.
+    relative to the first; the denominators are loop-invariant (:func:`_swx_consts`).
     """
-    c = hx / 3.0
+    k = _swx_consts(hx)
+    c = k[0]
     z = math.exp(c * ux)
-    r1 = math.exp(c)
-    r2 = r1 * r1
-    r3 = r2 * r1
     a0 = z - 1.0
-    a1 = z - r1
-    a2 = z - r2
-    a3 = z - r3
-    d0 = 1.0 / ((1.0 - r1) * (1.0 - r2) * (1.0 - r3))
-    d1 = 1.0 / ((r1 - 1.0) * (r1 - r2) * (r1 - r3))
-    d2 = 1.0 / ((r2 - 1.0) * (r2 - r1) * (r2 - r3))
-    d3 = 1.0 / ((r3 - 1.0) * (r3 - r1) * (r3 - r2))
+    a1 = z - k[1]
+    a2 = z - k[2]
+    a3 = z - k[3]
+    d0, d1, d2, d3 = k[4], k[5], k[6], k[7]
     zu = c * z  # dz/du
-    return ((a1 * a2 * a3 * d0, a0 * a2 * a3 * d1, a0 * a1 * a3 * d2, a0 * a1 * a2 * d3),
+    return (_swx_w(k, z),
             ((a2 * a3 + a1 * a3 + a1 * a2) * zu * d0, (a2 * a3 + a0 * a3 + a0 * a2) * zu * d1,
              (a1 * a3 + a0 * a3 + a0 * a1) * zu * d2, (a1 * a2 + a0 * a2 + a0 * a1) * zu * d3))
 
@@ -422,6 +442,16 @@ def _sstar_eval(tab, x, theta):
 
 
 @jit
+def _sstar_value(s, swc, x, ph, ix, ux, it, wt):
+    """s_hat = S*/V^(1/3) only (no derivatives) at x = ln V and mapped angle ``ph``.
+
+    The one value-only S* evaluation of the lookups. (ix, ux), (it, wt) are the point's
+    x- and theta-stencils on the p/b grid, which S* shares; ``swc`` = :func:`_swx_consts` (hx).
+    """
+    return _sum2v(s, ix, _swx_w(swc, math.exp(swc[0] * ux)), it, wt)
+
+
+@jit
 def _eval(tab, x, S, theta):
     """General point: (status, p_hat, c_hat, dp/dx, dc/dx, dp/dtheta, dc/dtheta), derivatives at fixed S."""
     if S == 0.0:
@@ -496,7 +526,7 @@ def _eval_values(tab, x, S, theta):
     it, ut = stencil(ph, tab.t0, tab.ht, nt)
     wx = weights(ux)
     wt = weights(ut)
-    sh = _sum2v(tab.s, ix, _swx(tab.hx, ux)[0], it, wt)
+    sh = _sstar_value(tab.s, _swx_consts(tab.hx), x, ph, ix, ux, it, wt)
     ex = math.exp(-0.5 * x)
     r = math.log1p(S * ex) / math.log1p(sh * math.exp(x / 3.0) * ex)
     if r > 1.0:
@@ -693,16 +723,127 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     return th, pv / d, (px + pt * dth_dx - pv * V / (math.pi * d * d)) / (d * V), st
 
 
+_BLOCK = 256
+"""Points per block of the general-S array kernels (their scratch stays in L1)."""
+
+
+@jit
+def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
+    """P, beta (if ``with_beta``) and status of points lo..hi-1 into the output arrays.
+
+    The value of :func:`sliding_lookup`, evaluated in three passes over the block
+    instead of one point at a time: (1) checks, ln V, the x and theta stencils and
+    T = ln(1 + S/sqrt(V)); (2) S* and q; (3) the two 64-point sums. One point's
+    chain of dependent transcendentals and table reads is long (~300 cycles), so
+    a loop over whole points runs latency-bound; short passes over independent
+    points let the CPU overlap them (measured 1.5x). S = 0 and bad inputs are
+    done in pass 1 by :func:`sliding_lookup` itself. ``swc`` = :func:`_swx_consts` (tab.hx).
+    """
+    nx = tab.p.shape[0]
+    nq = tab.p.shape[1]
+    nt = tab.p.shape[2]
+    ii = np.empty((_BLOCK, 3), dtype=np.int64)   # ix, it, iq; ix = -1: point done
+    ff = np.empty((_BLOCK, 7))                   # ux, ut, uq, x, phi, T, exp(-x/2)
+    for i in range(lo, hi):
+        j = i - lo
+        v = V[i]
+        sg = S[i]
+        st = _check_inputs(tab, v, sg, theta[i])
+        if st != STATUS_OK or sg == 0.0:
+            p, b, st = sliding_lookup(tab, v, sg, theta[i])
+            P[i] = p
+            if with_beta:
+                beta[i] = b
+            status[i] = st
+            ii[j, 0] = -1
+            continue
+        x = math.log(v)
+        ix, ux = stencil(x, tab.x0, tab.hx, nx)
+        ph, _ = _tmap(tab, theta[i])
+        it, ut = stencil(ph, tab.t0, tab.ht, nt)
+        ex = math.exp(-0.5 * x)
+        ii[j, 0] = ix
+        ii[j, 1] = it
+        ff[j, 0] = ux
+        ff[j, 1] = ut
+        ff[j, 3] = x
+        ff[j, 4] = ph
+        ff[j, 5] = math.log1p(sg * ex)
+        ff[j, 6] = ex
+    for j in range(hi - lo):
+        if ii[j, 0] < 0:
+            continue
+        x = ff[j, 3]
+        sh = _sstar_value(tab.s, swc, x, ff[j, 4], ii[j, 0], ff[j, 0], ii[j, 1], weights(ff[j, 1]))
+        # the same q as _eval_values, operation for operation
+        r = ff[j, 5] / math.log1p(sh * math.exp(x / 3.0) * ff[j, 6])
+        if r > 1.0:
+            if r > 1.0 + _R_TOL:
+                P[lo + j] = 0.0
+                if with_beta:
+                    beta[lo + j] = 0.0
+                status[lo + j] = STATUS_RUPTURED
+                ii[j, 0] = -1
+                continue
+            r = 1.0
+        iq, uq = stencil(1.0 - math.sqrt(1.0 - r), 0.0, tab.hq, nq)
+        ii[j, 2] = iq
+        ff[j, 2] = uq
+    for j in range(hi - lo):
+        if ii[j, 0] < 0:
+            continue
+        i = lo + j
+        ix = ii[j, 0]
+        it = ii[j, 1]
+        iq = ii[j, 2]
+        wx = weights(ff[j, 0])
+        wq = weights(ff[j, 2])
+        wt = weights(ff[j, 1])
+        v = V[i]
+        sg = S[i]
+        P[i] = tensor_sum3(tab.p, ix, iq, it, wx, wq, wt) / _pscale(v, sg)
+        if with_beta:
+            bv = tensor_sum3(tab.b, ix, iq, it, wx, wq, wt)
+            beta[i] = _beta_ref(v, sg) * (1.0 + math.sqrt(math.sqrt(v)) * bv)
+        status[i] = STATUS_OK
+
+
 @pjit
 def sliding_lookup_many(tab, V, S, theta):
-    """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status)."""
+    """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status).
+
+    Evaluated in blocks (:func:`_sliding_block`); the same interpolant as the scalar
+    kernel, the 64-point sums in another order (round-off).
+    """
     n = V.shape[0]
     P = np.empty(n)
     beta = np.empty(n)
     status = np.empty(n, dtype=np.int64)
-    for i in numba.prange(n):
-        P[i], beta[i], status[i] = sliding_lookup(tab, V[i], S[i], theta[i])
+    swc = _swx_consts(tab.hx)
+    for k in numba.prange((n + _BLOCK - 1) // _BLOCK):
+        lo = k * _BLOCK
+        _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, beta, status, True)
     return P, beta, status
+
+
+@pjit
+def sliding_P_many(tab, V, S, theta, P):
+    """P(V, S, theta) only into ``P`` (n,) for 1-D V, S, theta; returns the number of bad points.
+
+    Bad points (status != 0 of :func:`sliding_lookup`: out of range, ruptured) get
+    P = 0 and are counted. Same values as :func:`sliding_lookup_many`'s P.
+    """
+    n = V.shape[0]
+    status = np.empty(n, dtype=np.int64)
+    swc = _swx_consts(tab.hx)
+    for k in numba.prange((n + _BLOCK - 1) // _BLOCK):
+        lo = k * _BLOCK
+        _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, P, status, False)
+    nbad = 0
+    for i in numba.prange(n):
+        if status[i] != STATUS_OK:
+            nbad += 1
+    return nbad
 
 
 @pjit

@@ -404,3 +404,89 @@ def test_rupture_gap_weights_cubic_in_cube_root_of_V():
     wn = T._swx_np(tab, ix, x)
     wk = np.array([T._swx(tab.hx, u)[0] for u in ux])
     np.testing.assert_allclose(wk, wn, rtol=1e-11, atol=1e-13)
+
+
+@numba.njit(cache=True)
+def _pointwise(tab, V, S, theta):
+    """The scalar kernel point by point: the reference for the blocked array kernels."""
+    n = V.shape[0]
+    P = np.empty(n)
+    beta = np.empty(n)
+    st = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        P[i], beta[i], st[i] = T.sliding_lookup(tab, V[i], S[i], theta[i])
+    return P, beta, st
+
+
+def mixed_points(tab, seed):
+    """Valid points (a quarter at S = 0) with every kind of bad input scattered over several blocks."""
+    n = 3 * T._BLOCK + 17  # a partial last block
+    V, S, th = random_points(tab, n, seed)
+    rng = np.random.default_rng(seed)
+    bad = rng.choice(n, 12, replace=False)
+    sstar, _ = T.rupture_lookup_many(tab, V[bad[:3]], th[bad[:3]])
+    S[bad[:3]] = sstar * np.array([1.0, 1.0 + 1e-6, 2.0])     # at the fold (ok), just and far beyond (ruptured)
+    V[bad[3:6]] = [np.nan, -1.0, 0.5]                          # invalid, above V_max
+    V[bad[6:8]], S[bad[6:8]] = 1e-12, [0.0, 1e-3]              # below V_min: continued at S = 0 only
+    S[bad[8:10]] = [-1e-3, np.inf]
+    th[bad[10:12]] = [-0.1, np.nan]
+    return V, S, th
+
+
+def test_blocked_lookup_matches_scalar_kernel(tab):
+    V, S, th = mixed_points(tab, 21)
+    P, beta, st = T.sliding_lookup_many(tab, V, S, th)
+    Pr, br, sr = _pointwise(tab, V, S, th)
+    np.testing.assert_array_equal(st, sr)
+    assert {T.STATUS_OK, T.STATUS_RUPTURED, T.STATUS_V_RANGE, T.STATUS_S_RANGE, T.STATUS_THETA_RANGE} <= set(st)
+    assert np.all(P[st != 0] == 0) and np.all(beta[st != 0] == 0) and np.all(np.isfinite(P))
+    # S = 0 and bad inputs go through the scalar kernel itself; general S differs from it
+    # only in the summation order of the 64-point sums (p_hat, c_hat are O(1))
+    zero = S == 0
+    np.testing.assert_array_equal(P[zero], Pr[zero])
+    np.testing.assert_array_equal(beta[zero], br[zero])
+    ok = (st == 0) & ~zero
+    assert ok.sum() > 2 * T._BLOCK
+    scale = np.maximum(np.abs(Pr[ok]), 1.0 / T.pscale(V[ok], S[ok]))
+    assert np.max(np.abs(P[ok] - Pr[ok]) / scale) < 1e-14
+    assert np.max(np.abs(beta[ok] / br[ok] - 1.0)) < 1e-14
+
+
+def test_sliding_P_many_is_the_lookup_pressure(tab):
+    V, S, th = mixed_points(tab, 22)
+    P = np.full(V.size, np.nan)
+    nbad = T.sliding_P_many(tab, V, S, th, P)
+    P2, _, st = T.sliding_lookup_many(tab, V, S, th)
+    assert nbad == np.count_nonzero(st) > 0
+    np.testing.assert_array_equal(P, P2)
+
+
+def test_tensor_sum3_matches_twin_and_scalar_sums():
+    from pendular.bridge._interp import tensor_sum3, tensor_sum3_np, weights, weights_np
+
+    @numba.njit
+    def both(a, ix, iq, it, u):
+        n = ix.shape[0]
+        out = np.empty((n, 2))
+        for m in range(n):
+            wx = weights(u[m, 0])
+            wq = weights(u[m, 1])
+            wt = weights(u[m, 2])
+            out[m, 0] = tensor_sum3(a, ix[m], iq[m], it[m], wx, wq, wt)
+            out[m, 1] = T._sum3v(a, ix[m], wx, iq[m], wq, it[m], wt)
+        return out
+
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(7, 6, 9))
+    n = 500
+    ix, iq, it = rng.integers(0, 4, n), rng.integers(0, 3, n), rng.integers(0, 6, n)
+    u = rng.uniform(0.0, 3.0, (n, 3))
+    got = both(a, ix, iq, it, u)
+    ref = tensor_sum3_np(a, ix, weights_np(u[:, 0]), iq, weights_np(u[:, 1]), it, weights_np(u[:, 2]))
+    scale = tensor_sum3_np(np.abs(a), ix, np.abs(weights_np(u[:, 0])), iq, np.abs(weights_np(u[:, 1])), it,
+                           np.abs(weights_np(u[:, 2])))
+    assert np.max(np.abs(got[:, 0] - ref) / scale) < 1e-15
+    assert np.max(np.abs(got[:, 0] - got[:, 1]) / scale) < 1e-15
+    # at nodes (u integer) the sum is the node value, exactly
+    k = both(a, np.array([1]), np.array([2]), np.array([3]), np.array([[1.0, 2.0, 0.0]]))
+    assert k[0, 0] == a[2, 4, 3]
