@@ -5,7 +5,8 @@
 
 Prints the first-call (compile or cache-load) time of the kernels, the table
 build time (when not cached) and load time, and evaluations per second for
-S = 0 and general S. ``--fake`` uses a small analytic stand-in table (no solver
+S = 0 and general S (P and beta: ``sliding_lookup_many``; P only: ``sliding_P_many``).
+For single-core figures run it as ``NUMBA_NUM_THREADS=1 taskset -c 1 python ...``. ``--fake`` uses a small analytic stand-in table (no solver
 needed) so the lookup speed can be measured on its own. Timings depend on the
 load of the machine (the development box had 2 shared cores).
 """
@@ -128,6 +129,7 @@ def main():
     S = sstar * rng.uniform(0, 1, n)
     for name, fn, argv in [
         ("sliding_lookup_many general S", T.sliding_lookup_many, (tab, V, S, th)),
+        ("sliding_P_many general S", T.sliding_P_many, (tab, V, S, th, P)),
         ("sliding_dPdV_many general S", T.sliding_dPdV_many, (tab, V, S, th)),
     ]:
         t0 = time.perf_counter()

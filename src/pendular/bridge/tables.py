@@ -723,6 +723,17 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     return th, pv / d, (px + pt * dth_dx - pv * V / (math.pi * d * d)) / (d * V), st
 
 
+@jit
+def _log1p_via_log(a):
+    """ln(1 + a) for a >= 0 from ``log`` (Goldberg's correction: exact for the rounding of 1 + a).
+
+    A few ulp like math.log1p, at about half its cost here (glibc's log1p is the
+    slowest call of a general-S lookup; measured 1.61 -> 1.31 s for 1e7 on one core).
+    """
+    u = 1.0 + a
+    return a if u == 1.0 else math.log(u) * (a / (u - 1.0))
+
+
 _BLOCK = 256
 """Points per block of the general-S array kernels (their scratch stays in L1)."""
 
@@ -738,12 +749,19 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
     a loop over whole points runs latency-bound; short passes over independent
     points let the CPU overlap them (measured 1.5x). S = 0 and bad inputs are
     done in pass 1 by :func:`sliding_lookup` itself. ``swc`` = :func:`_swx_consts` (tab.hx).
+
+    Same interpolant as :func:`sliding_lookup`, to round-off: the 64-point sums are
+    summed in another order, and T, T* come from 1/sqrt(V), exp(-x/6) and
+    :func:`_log1p_via_log` instead of exp(-x/2), exp(x/3) exp(-x/2) and log1p (a few
+    ulp in r = T/T*; q = 1 - sqrt(1 - r) magnifies that by 1/(2 sqrt(1 - r)) near the
+    fold, exactly as it magnifies the round-off of S itself: measured on 1e6 random
+    points, at most 2e-13 relative in P, twice what a 1-ulp change of S causes there).
     """
     nx = tab.p.shape[0]
     nq = tab.p.shape[1]
     nt = tab.p.shape[2]
     ii = np.empty((_BLOCK, 3), dtype=np.int64)   # ix, it, iq; ix = -1: point done
-    ff = np.empty((_BLOCK, 7))                   # ux, ut, uq, x, phi, T, exp(-x/2)
+    ff = np.empty((_BLOCK, 6))                   # ux, ut, uq, x, phi, T
     for i in range(lo, hi):
         j = i - lo
         v = V[i]
@@ -761,22 +779,21 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
         ix, ux = stencil(x, tab.x0, tab.hx, nx)
         ph, _ = _tmap(tab, theta[i])
         it, ut = stencil(ph, tab.t0, tab.ht, nt)
-        ex = math.exp(-0.5 * x)
+        ex = 1.0 / math.sqrt(v)  # exp(-x/2)
         ii[j, 0] = ix
         ii[j, 1] = it
         ff[j, 0] = ux
         ff[j, 1] = ut
         ff[j, 3] = x
         ff[j, 4] = ph
-        ff[j, 5] = math.log1p(sg * ex)
-        ff[j, 6] = ex
+        ff[j, 5] = _log1p_via_log(sg * ex)
     for j in range(hi - lo):
         if ii[j, 0] < 0:
             continue
         x = ff[j, 3]
         sh = _sstar_value(tab.s, swc, x, ff[j, 4], ii[j, 0], ff[j, 0], ii[j, 1], weights(ff[j, 1]))
-        # the same q as _eval_values, operation for operation
-        r = ff[j, 5] / math.log1p(sh * math.exp(x / 3.0) * ff[j, 6])
+        # q of _eval_values; S*/sqrt(V) = s_hat V^(1/3 - 1/2): one exp instead of two
+        r = ff[j, 5] / _log1p_via_log(sh * math.exp(x * (-1.0 / 6.0)))
         if r > 1.0:
             if r > 1.0 + _R_TOL:
                 P[lo + j] = 0.0

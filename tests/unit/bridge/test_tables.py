@@ -440,16 +440,22 @@ def test_blocked_lookup_matches_scalar_kernel(tab):
     np.testing.assert_array_equal(st, sr)
     assert {T.STATUS_OK, T.STATUS_RUPTURED, T.STATUS_V_RANGE, T.STATUS_S_RANGE, T.STATUS_THETA_RANGE} <= set(st)
     assert np.all(P[st != 0] == 0) and np.all(beta[st != 0] == 0) and np.all(np.isfinite(P))
-    # S = 0 and bad inputs go through the scalar kernel itself; general S differs from it
-    # only in the summation order of the 64-point sums (p_hat, c_hat are O(1))
+    # S = 0 and bad inputs go through the scalar kernel itself
     zero = S == 0
     np.testing.assert_array_equal(P[zero], Pr[zero])
     np.testing.assert_array_equal(beta[zero], br[zero])
     ok = (st == 0) & ~zero
     assert ok.sum() > 2 * T._BLOCK
+    # general S: the 64-point sums in another order (p_hat, c_hat are O(1): ~1e-16) and a few
+    # ulp in r = T/T*, which q = 1 - sqrt(1 - r) magnifies by 1/(2 sqrt(1 - r)) near the fold
+    sv = np.sqrt(V[ok])
+    r = np.log1p(S[ok] / sv) / np.log1p(T.rupture_lookup_np(tab, V[ok], th[ok])[0] / sv)
+    tol = 1e-14 + 2e-15 / np.sqrt(np.maximum(1.0 - r, 1e-16))
     scale = np.maximum(np.abs(Pr[ok]), 1.0 / T.pscale(V[ok], S[ok]))
-    assert np.max(np.abs(P[ok] - Pr[ok]) / scale) < 1e-14
-    assert np.max(np.abs(beta[ok] / br[ok] - 1.0)) < 1e-14
+    assert np.all(np.abs(P[ok] - Pr[ok]) / scale <= tol)
+    assert np.all(np.abs(beta[ok] / br[ok] - 1.0) <= tol)
+    far = r < 0.99
+    assert np.max(np.abs(P[ok] - Pr[ok])[far] / scale[far]) < 1e-14
 
 
 def test_sliding_P_many_is_the_lookup_pressure(tab):
