@@ -39,7 +39,9 @@ full relative accuracy (interpolating beta itself would bury it under the
 interpolation error of the theta-free part at small V); and on (nx, ntheta)
 s_hat = S*/V^(1/3). Interpolation is local tensor-product cubic Lagrange
 (O(h^4)); along x, s_hat is a cubic in V^(1/3) instead of ln V (``_swx``);
-S = 0 uses a 2-D fast path.
+S = 0 uses a 2-D fast path. The array lookups at general S (``sliding_lookup_many``,
+``sliding_P_many``) run in blocks of points (``_sliding_block``): the same interpolant,
+to round-off.
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
 are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
@@ -833,6 +835,8 @@ def sliding_lookup_many(tab, V, S, theta):
     kernel, the 64-point sums in another order (round-off).
     """
     n = V.shape[0]
+    if S.shape[0] != n or theta.shape[0] != n:
+        raise DomainError("sliding_lookup_many: V, S and theta must have the same length")
     P = np.empty(n)
     beta = np.empty(n)
     status = np.empty(n, dtype=np.int64)
@@ -851,6 +855,8 @@ def sliding_P_many(tab, V, S, theta, P):
     P = 0 and are counted. Same values as :func:`sliding_lookup_many`'s P.
     """
     n = V.shape[0]
+    if S.shape[0] != n or theta.shape[0] != n or P.shape[0] != n:
+        raise DomainError("sliding_P_many: V, S, theta and P must have the same length")
     status = np.empty(n, dtype=np.int64)
     swc = _swx_consts(tab.hx)
     for k in numba.prange((n + _BLOCK - 1) // _BLOCK):

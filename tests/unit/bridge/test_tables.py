@@ -465,6 +465,10 @@ def test_sliding_P_many_is_the_lookup_pressure(tab):
     P2, _, st = T.sliding_lookup_many(tab, V, S, th)
     assert nbad == np.count_nonzero(st) > 0
     np.testing.assert_array_equal(P, P2)
+    with pytest.raises(DomainError, match="same length"):
+        T.sliding_P_many(tab, V, S, th, P[:-1])
+    with pytest.raises(DomainError, match="same length"):
+        T.sliding_lookup_many(tab, V, S[:-1], th)
 
 
 def test_tensor_sum3_matches_twin_and_scalar_sums():
