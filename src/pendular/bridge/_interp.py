@@ -137,6 +137,53 @@ def tensor_sum3(typingctx, a, ix, iq, it, wx, wq, wt):
     return sig, codegen
 
 
+@intrinsic
+def tensor_sum3_pair(typingctx, a, ix, iq, it, wx, wq, wt):
+    """:func:`tensor_sum3` of two tables at once, interleaved in ``a`` of shape (nx, nq, nt, 2).
+
+    Returns (sum of a[..., 0], sum of a[..., 1]); each row a[ix+i, iq+j, it:it+4, :] is one
+    8-vector (the two tables' rows share cache lines: measured 0.50 -> 0.34 s for 1e7
+    random pairs on one core against two :func:`tensor_sum3`). The same operations
+    per component as :func:`tensor_sum3`, so the same values, bit for bit.
+    """
+    if not (isinstance(a, types.Array) and a.ndim == 4 and a.layout == "C" and a.dtype == types.float64):
+        return None
+    if not all(isinstance(w, types.UniTuple) and w.count == 4 and w.dtype == types.float64 for w in (wx, wq, wt)):
+        return None
+    sig = types.UniTuple(types.float64, 2)(a, ix, iq, it, wx, wq, wt)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        _, nq, nt, _ = cgutils.unpack_tuple(builder, ary.shape, 4)
+        i0, j0, k0 = (context.cast(builder, v, t, types.intp) for v, t in zip(args[1:4], signature.args[1:4]))
+        wxs, wqs, wts = ([builder.extract_value(w, m) for m in range(4)] for w in args[4:7])
+        vty = ir.VectorType(ir.DoubleType(), 8)
+        vfma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty, vty, vty]),
+                                              "llvm.fma.v8f64")
+        i32 = ir.IntType(32)
+        acc = None
+        for i in range(4):
+            row_i = builder.mul(builder.add(i0, ir.Constant(i0.type, i)), nq)
+            for j in range(4):
+                off = builder.add(builder.mul(builder.add(row_i, builder.add(j0, ir.Constant(j0.type, j))), nt), k0)
+                off = builder.mul(off, ir.Constant(off.type, 2))
+                ptr = builder.bitcast(builder.gep(ary.data, [off]), vty.as_pointer())
+                v = builder.load(ptr, align=8)
+                w = builder.fmul(wxs[i], wqs[j])
+                wv = builder.insert_element(ir.Constant(vty, ir.Undefined), w, ir.Constant(i32, 0))
+                wv = builder.shuffle_vector(wv, ir.Constant(vty, ir.Undefined), ir.Constant(ir.VectorType(i32, 8), [0] * 8))
+                acc = builder.fmul(wv, v) if acc is None else builder.call(vfma, [wv, v, acc])
+        out = []
+        for c in range(2):
+            r = builder.fmul(builder.extract_element(acc, ir.Constant(i32, c)), wts[0])
+            for k in range(1, 4):
+                r = builder.fma(builder.extract_element(acc, ir.Constant(i32, 2 * k + c)), wts[k], r)
+            out.append(r)
+        return context.make_tuple(builder, signature.return_type, out)
+
+    return sig, codegen
+
+
 def tensor_sum3_np(a, ix, wx, iq, wq, it, wt):
     """NumPy twin of :func:`tensor_sum3` for arrays of points (weights of shape (..., 4))."""
     out = np.zeros(np.shape(ix))

@@ -72,9 +72,11 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from numba.core import types as nbtypes
+from numba.extending import overload
 
 from pendular._jit import jit, pjit
-from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, tensor_sum3, weights, weights_np
+from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, tensor_sum3, tensor_sum3_pair, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
 TABLE_FORMAT = "pendular-bridge-table-8"
@@ -120,7 +122,11 @@ class BridgeTable(NamedTuple):
     holds S*/V^(1/3); ``p0``, ``b0`` (nx, ntheta) are the S = 0 planes (copies for
     the fast path). ``ht`` is the node step in phi; ``tk`` = a of the theta map
     (0: uniform theta). The other trailing floats are build
-    metadata (see :func:`table_info`).
+    metadata (see :func:`table_info`). ``pb`` (nx, nq, ntheta, 2) is p and b
+    interleaved, for the general-S array lookups (one cache line holds both tables'
+    stencil rows); derived from p, b by :func:`_assemble` / :func:`load_table`, never
+    stored on disk. A table made by hand may leave it None (or any non-array): those
+    lookups then read p and b (same values).
     """
 
     x0: float
@@ -149,6 +155,7 @@ class BridgeTable(NamedTuple):
     err_Sstar_rms: float
     tk: float = 0.0
     tm: float = 0.0
+    pb: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -725,6 +732,19 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     return th, pv / d, (px + pt * dth_dx - pv * V / (math.pi * d * d)) / (d * V), st
 
 
+def _pb_sums(tab, ix, iq, it, wx, wq, wt):
+    """(p_hat, c_hat): the 64-point sums of p and b, from ``tab.pb`` when the table has it."""
+    raise NotImplementedError("numba-only (overloaded below)")
+
+
+@overload(_pb_sums, jit_options={"cache": True})
+def _pb_sums_nb(tab, ix, iq, it, wx, wq, wt):
+    if isinstance(tab.types[tab.fields.index("pb")], nbtypes.Array):
+        return lambda tab, ix, iq, it, wx, wq, wt: tensor_sum3_pair(tab.pb, ix, iq, it, wx, wq, wt)
+    return lambda tab, ix, iq, it, wx, wq, wt: (tensor_sum3(tab.p, ix, iq, it, wx, wq, wt),
+                                                tensor_sum3(tab.b, ix, iq, it, wx, wq, wt))
+
+
 @jit
 def _log1p_via_log(a):
     """ln(1 + a) for a >= 0 from ``log`` (Goldberg's correction: exact for the rounding of 1 + a).
@@ -820,10 +840,12 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
         wt = weights(ff[j, 1])
         v = V[i]
         sg = S[i]
-        P[i] = tensor_sum3(tab.p, ix, iq, it, wx, wq, wt) / _pscale(v, sg)
         if with_beta:
-            bv = tensor_sum3(tab.b, ix, iq, it, wx, wq, wt)
+            pv, bv = _pb_sums(tab, ix, iq, it, wx, wq, wt)
             beta[i] = _beta_ref(v, sg) * (1.0 + math.sqrt(math.sqrt(v)) * bv)
+        else:
+            pv = tensor_sum3(tab.p, ix, iq, it, wx, wq, wt)  # p alone: half the cache footprint of pb
+        P[i] = pv / _pscale(v, sg)
         status[i] = STATUS_OK
 
 
@@ -1335,6 +1357,11 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     return tab._replace(build_time_s=build_time, **errors)
 
 
+def _interleave(p, b) -> np.ndarray:
+    """``BridgeTable.pb``: p and b of shape (nx, nq, ntheta) as one C array (nx, nq, ntheta, 2)."""
+    return np.ascontiguousarray(np.stack([np.asarray(p, dtype=np.float64), np.asarray(b, dtype=np.float64)], axis=-1))
+
+
 def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     x, q, t = _axes(spec)
     fields = dict(
@@ -1345,7 +1372,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
         s=np.ascontiguousarray(s, dtype=np.float64),
         p0=np.ascontiguousarray(p[:, 0, :], dtype=np.float64), b0=np.ascontiguousarray(b[:, 0, :], dtype=np.float64),
-        build_time_s=float(build_time_s), check_theta_max=float(spec.check_theta_max), n_check=0.0,
+        pb=_interleave(p, b), build_time_s=float(build_time_s), check_theta_max=float(spec.check_theta_max), n_check=0.0,
         err_P_max=np.nan, err_P_rms=np.nan, err_P0_max=np.nan, err_beta_max=np.nan, err_beta_rms=np.nan,
         err_theta_max=np.nan, err_theta_rms=np.nan, err_Sstar_max=np.nan, err_Sstar_rms=np.nan,
     )
@@ -1437,7 +1464,7 @@ def cache_path(spec: TableSpec, solver_version: str) -> Path:
     return cache_dir() / f"bridge_table_{h}.npz"
 
 
-_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0")]
+_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0", "pb")]
 
 
 def save_table(tab: BridgeTable, path: Path, spec: TableSpec, solver_version: str) -> None:
@@ -1469,7 +1496,7 @@ def load_table(path: Path) -> BridgeTable:
         floats = dict(zip(names, (float(v) for v in z["floats"])))
         p, b, s = (np.ascontiguousarray(z[k], dtype=np.float64) for k in ("p", "b", "s"))
     return BridgeTable(p=p, b=b, s=s, p0=np.ascontiguousarray(p[:, 0, :]), b0=np.ascontiguousarray(b[:, 0, :]),
-                       **floats)
+                       pb=_interleave(p, b), **floats)
 
 
 def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
@@ -1499,7 +1526,8 @@ def table_info(tab: BridgeTable) -> dict:
                    "theta_min_deg": math.degrees(tab.t0), "theta_max_deg": math.degrees(tab.t_max),
                    "S": "0 .. S*(V, theta) (exact rupture gap)",
                    "small_volume": "V < V_min at S = 0 via matched asymptotics"},
-        "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes) / 1e6,
+        "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes
+                      + (tab.pb.nbytes if isinstance(tab.pb, np.ndarray) else 0)) / 1e6,
         "build_time_s": tab.build_time_s,
         "errors": {
             "n_points": int(tab.n_check), "theta_max_deg": math.degrees(tab.check_theta_max),

@@ -500,3 +500,31 @@ def test_tensor_sum3_matches_twin_and_scalar_sums():
     # at nodes (u integer) the sum is the node value, exactly
     k = both(a, np.array([1]), np.array([2]), np.array([3]), np.array([[1.0, 2.0, 0.0]]))
     assert k[0, 0] == a[2, 4, 3]
+
+
+def test_interleaved_pair_sums_equal_separate_sums(tab):
+    from pendular.bridge._interp import tensor_sum3, tensor_sum3_pair, weights
+
+    @numba.njit
+    def sums(p, b, pb, ix, iq, it, u):
+        out = np.empty((ix.shape[0], 4))
+        for m in range(ix.shape[0]):
+            wx, wq, wt = weights(u[m, 0]), weights(u[m, 1]), weights(u[m, 2])
+            out[m, 0], out[m, 1] = tensor_sum3_pair(pb, ix[m], iq[m], it[m], wx, wq, wt)
+            out[m, 2] = tensor_sum3(p, ix[m], iq[m], it[m], wx, wq, wt)
+            out[m, 3] = tensor_sum3(b, ix[m], iq[m], it[m], wx, wq, wt)
+        return out
+
+    rng = np.random.default_rng(6)
+    nx, nq, nt = tab.p.shape
+    n = 400
+    got = sums(tab.p, tab.b, tab.pb, rng.integers(0, nx - 3, n), rng.integers(0, nq - 3, n),
+               rng.integers(0, nt - 3, n), rng.uniform(0, 3, (n, 3)))
+    np.testing.assert_array_equal(got[:, :2], got[:, 2:])  # same operations per component
+    # the derived array is p and b, and the lookups give the same values without it
+    np.testing.assert_array_equal(tab.pb, np.stack([tab.p, tab.b], axis=-1))
+    V, S, th = mixed_points(tab, 23)
+    for a, b in zip(T.sliding_lookup_many(tab, V, S, th), T.sliding_lookup_many(tab._replace(pb=None), V, S, th)):
+        np.testing.assert_array_equal(a, b)
+    assert T.table_info(tab)["memory_MB"] == pytest.approx(
+        sum(getattr(tab, f).nbytes for f in ("p", "b", "s", "p0", "b0", "pb")) / 1e6)
