@@ -8,7 +8,8 @@ O(h^3) and jumps by O(h^3) at nodes. Node values are reproduced exactly.
 
 :func:`tensor_sum3` is the 64-point value sum of a 3-D table written with 4-wide
 vector loads along the last axis (numba leaves LLVM's SLP vectoriser off, so the
-scalar form stays scalar): the same interpolant, summed in another order.
+scalar form stays scalar): the same interpolant, summed in another order;
+:func:`tensor_sum3_pair` does two interleaved tables with 8-wide loads.
 """
 
 import numpy as np

@@ -853,8 +853,9 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
 def sliding_lookup_many(tab, V, S, theta):
     """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status).
 
-    Evaluated in blocks (:func:`_sliding_block`); the same interpolant as the scalar
-    kernel, the 64-point sums in another order (round-off).
+    Evaluated in blocks (:func:`_sliding_block`): the same interpolant as the scalar
+    kernel to round-off (S = 0 and bad inputs: bit for bit). Measured for 1e7 random
+    points at general S on one core: 2.8 s point by point, 1.2-1.3 s in blocks.
     """
     n = V.shape[0]
     if S.shape[0] != n or theta.shape[0] != n:
