@@ -53,6 +53,8 @@ at S > 0 whose (V, theta) lies within ``TableSpec.band_margin_deg`` of theta_c
 (``_in_band``; about 2 % of the default domain) call the exact solver instead
 (``profile.sliding_nb`` / ``pinned_nb`` / ``rupture_nb``, ~0.1-2 ms each; dP/dV
 by a central difference of three exact solves).
+The array lookups at general S (``sliding_lookup_many``, ``sliding_P_many``) run in
+blocks of points (``_sliding_block``): the same interpolant, to round-off.
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
 are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
@@ -83,10 +85,12 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from numba.core import types as nbtypes
+from numba.extending import overload
 
 from pendular._jit import jit, pjit
 from pendular.bridge import profile as _exact
-from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, weights, weights_np
+from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, tensor_sum3, tensor_sum3_pair, weights, weights_np
 from pendular.errors import DomainError, NoSolutionError
 
 TABLE_FORMAT = "pendular-bridge-table-9"
@@ -136,7 +140,11 @@ class BridgeTable(NamedTuple):
     ``band_lo``, ``band_hi`` (nx - 1,): per x cell, the phi interval around the branch
     crossing theta_c(V) where lookups at S > 0 go to the exact solver (``_in_band``);
     empty (lo > hi) where S* has no interior maximum in theta. The other trailing floats are build
-    metadata (see :func:`table_info`).
+    metadata (see :func:`table_info`). ``pb`` (nx, nq, ntheta, 2) is p and b
+    interleaved, for the general-S array lookups (one cache line holds both tables'
+    stencil rows); derived from p, b by :func:`_assemble` / :func:`load_table`, never
+    stored on disk. A table made by hand may leave it None (or any non-array): those
+    lookups then read p and b (same values).
     """
 
     x0: float
@@ -171,6 +179,7 @@ class BridgeTable(NamedTuple):
     r_exact: float = 2.0
     band_lo: np.ndarray = np.zeros(0)
     band_hi: np.ndarray = np.zeros(0)
+    pb: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -361,6 +370,31 @@ def _tmap(tab, theta):
 
 
 @jit
+def _swx_consts(hx):
+    """Loop invariants of :func:`_swx` for x-step ``hx``: (c = hx/3, rho, rho^2, rho^3, 1/den_0..3)."""
+    c = hx / 3.0
+    r1 = math.exp(c)
+    r2 = r1 * r1
+    r3 = r2 * r1
+    d0 = 1.0 / ((1.0 - r1) * (1.0 - r2) * (1.0 - r3))
+    d1 = 1.0 / ((r1 - 1.0) * (r1 - r2) * (r1 - r3))
+    d2 = 1.0 / ((r2 - 1.0) * (r2 - r1) * (r2 - r3))
+    d3 = 1.0 / ((r3 - 1.0) * (r3 - r1) * (r3 - r2))
+    return c, r1, r2, r3, d0, d1, d2, d3
+
+
+@jit
+def _swx_w(k, z):
+    """The four weights of :func:`_swx` at z = exp(c ux), from the constants ``k`` of :func:`_swx_consts`."""
+    _, r1, r2, r3, d0, d1, d2, d3 = k
+    a0 = z - 1.0
+    a1 = z - r1
+    a2 = z - r2
+    a3 = z - r3
+    return (a1 * a2 * a3 * d0, a0 * a2 * a3 * d1, a0 * a1 * a3 * d2, a0 * a1 * a2 * d3)
+
+
+@jit
 def _swx(hx, ux):
     """x-weights of the S* field: cubic Lagrange in z = V^(1/3) on the stencil's 4 x-nodes.
 
@@ -369,23 +403,18 @@ def _swx(hx, ux):
     polynomial in V^(1/3) (the small-bridge expansion), not in ln V: in z its
     interpolation error is 10 - 70 times smaller at V > 1e-2, and near the fold an
     error d in S* costs ~sqrt(d) in P. Nodes are z = rho^k (k = 0..3, rho = e^(hx/3))
-    relative to the first; the denominators are loop-invariant.
+    relative to the first; the denominators are loop-invariant (:func:`_swx_consts`).
     """
-    c = hx / 3.0
+    k = _swx_consts(hx)
+    c = k[0]
     z = math.exp(c * ux)
-    r1 = math.exp(c)
-    r2 = r1 * r1
-    r3 = r2 * r1
     a0 = z - 1.0
-    a1 = z - r1
-    a2 = z - r2
-    a3 = z - r3
-    d0 = 1.0 / ((1.0 - r1) * (1.0 - r2) * (1.0 - r3))
-    d1 = 1.0 / ((r1 - 1.0) * (r1 - r2) * (r1 - r3))
-    d2 = 1.0 / ((r2 - 1.0) * (r2 - r1) * (r2 - r3))
-    d3 = 1.0 / ((r3 - 1.0) * (r3 - r1) * (r3 - r2))
+    a1 = z - k[1]
+    a2 = z - k[2]
+    a3 = z - k[3]
+    d0, d1, d2, d3 = k[4], k[5], k[6], k[7]
     zu = c * z  # dz/du
-    return ((a1 * a2 * a3 * d0, a0 * a2 * a3 * d1, a0 * a1 * a3 * d2, a0 * a1 * a2 * d3),
+    return (_swx_w(k, z),
             ((a2 * a3 + a1 * a3 + a1 * a2) * zu * d0, (a2 * a3 + a0 * a3 + a0 * a2) * zu * d1,
              (a1 * a3 + a0 * a3 + a0 * a1) * zu * d2, (a1 * a2 + a0 * a2 + a0 * a1) * zu * d3))
 
@@ -466,9 +495,17 @@ def _sstar_eval(tab, x, theta):
 @jit
 def _sstar_value(tab, x, ph):
     """s_hat = S*/V^(1/3) only, at x inside the table and mapped theta coordinate ph."""
+    return _sstar_value_k(tab, _swx_consts(tab.hxs), x, ph)
+
+
+@jit
+def _sstar_value_k(tab, swc, x, ph):
+    """:func:`_sstar_value` with the S* grid's x-weight constants ``swc`` = :func:`_swx_consts` (tab.hxs)
+    hoisted out of a loop: the one value-only S* evaluation of the lookups (its own
+    stencils: S* lives on a finer grid than p, b)."""
     ix, ux = stencil(x, tab.x0, tab.hxs, tab.s.shape[0])
     it, ut = stencil(ph, tab.t0, tab.hts, tab.s.shape[1])
-    return _sum2v(tab.s, ix, _swx(tab.hxs, ux)[0], it, weights(ut))
+    return _sum2v(tab.s, ix, _swx_w(swc, math.exp(swc[0] * ux)), it, weights(ut))
 
 
 @jit
@@ -863,16 +900,170 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     return th, pv / d, (px + pt * dth_dx - pv * V / (math.pi * d * d)) / (d * V), st
 
 
+def _pb_sums(tab, ix, iq, it, wx, wq, wt):
+    """(p_hat, c_hat): the 64-point sums of p and b, from ``tab.pb`` when the table has it."""
+    raise NotImplementedError("numba-only (overloaded below)")
+
+
+@overload(_pb_sums, jit_options={"cache": True})
+def _pb_sums_nb(tab, ix, iq, it, wx, wq, wt):
+    if isinstance(tab.types[tab.fields.index("pb")], nbtypes.Array):
+        return lambda tab, ix, iq, it, wx, wq, wt: tensor_sum3_pair(tab.pb, ix, iq, it, wx, wq, wt)
+    return lambda tab, ix, iq, it, wx, wq, wt: (tensor_sum3(tab.p, ix, iq, it, wx, wq, wt),
+                                                tensor_sum3(tab.b, ix, iq, it, wx, wq, wt))
+
+
+@jit
+def _log1p_via_log(a):
+    """ln(1 + a) for a >= 0 from ``log`` (Goldberg's correction: exact for the rounding of 1 + a).
+
+    A few ulp like math.log1p, at about half its cost here (glibc's log1p is the
+    slowest call of a general-S lookup; measured 1.61 -> 1.31 s for 1e7 on one core).
+    """
+    u = 1.0 + a
+    return a if u == 1.0 else math.log(u) * (a / (u - 1.0))
+
+
+_BLOCK = 256
+"""Points per block of the general-S array kernels (their scratch stays in L1)."""
+
+
+@jit
+def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
+    """P, beta (if ``with_beta``) and status of points lo..hi-1 into the output arrays.
+
+    The value of :func:`sliding_lookup`, evaluated in three passes over the block
+    instead of one point at a time: (1) checks, ln V, the x and theta stencils and
+    T = ln(1 + S/sqrt(V)); (2) S* and q; (3) the two 64-point sums. One point's
+    chain of dependent transcendentals and table reads is long (~300 cycles), so
+    a loop over whole points runs latency-bound; short passes over independent
+    points let the CPU overlap them (measured 1.5x). S = 0 and bad inputs are
+    done in pass 1 by :func:`sliding_lookup` itself, and so are points that need the exact
+    solver (:func:`_needs_exact`). ``swc`` = :func:`_swx_consts` (tab.hxs).
+
+    Same interpolant as :func:`sliding_lookup`, to round-off: the 64-point sums are
+    summed in another order, and T, T* come from 1/sqrt(V), exp(-x/6) and
+    :func:`_log1p_via_log` instead of exp(-x/2), exp(x/3) exp(-x/2) and log1p (a few
+    ulp in r = T/T*; q = 1 - sqrt(1 - r) magnifies that by 1/(2 sqrt(1 - r)) near the
+    fold, exactly as it magnifies the round-off of S itself: measured on 1e6 random
+    points, at most 2e-13 relative in P, twice what a 1-ulp change of S causes there).
+    """
+    nx = tab.p.shape[0]
+    nq = tab.p.shape[1]
+    nt = tab.p.shape[2]
+    ii = np.empty((_BLOCK, 3), dtype=np.int64)   # ix, it, iq; ix = -1: point done
+    ff = np.empty((_BLOCK, 6))                   # ux, ut, uq, x, phi, T
+    for i in range(lo, hi):
+        j = i - lo
+        v = V[i]
+        sg = S[i]
+        st = _check_inputs(tab, v, sg, theta[i])
+        x = 0.0
+        ph = 0.0
+        exact = False
+        if st == STATUS_OK and sg != 0.0:
+            x = math.log(v)
+            ph, _ = _tmap(tab, theta[i])
+            exact = _in_band(tab, x, ph) or (tab.r_exact <= 1.0 and _needs_exact(tab, x, sg, theta[i]))
+        if st != STATUS_OK or sg == 0.0 or exact:
+            p, b, st = sliding_lookup(tab, v, sg, theta[i])
+            P[i] = p
+            if with_beta:
+                beta[i] = b
+            status[i] = st
+            ii[j, 0] = -1
+            continue
+        ix, ux = stencil(x, tab.x0, tab.hx, nx)
+        it, ut = stencil(ph, tab.t0, tab.ht, nt)
+        ex = 1.0 / math.sqrt(v)  # exp(-x/2)
+        ii[j, 0] = ix
+        ii[j, 1] = it
+        ff[j, 0] = ux
+        ff[j, 1] = ut
+        ff[j, 3] = x
+        ff[j, 4] = ph
+        ff[j, 5] = _log1p_via_log(sg * ex)
+    for j in range(hi - lo):
+        if ii[j, 0] < 0:
+            continue
+        x = ff[j, 3]
+        sh = _sstar_value_k(tab, swc, x, ff[j, 4])
+        # q of _eval_values; S*/sqrt(V) = s_hat V^(1/3 - 1/2): one exp instead of two
+        r = ff[j, 5] / _log1p_via_log(sh * math.exp(x * (-1.0 / 6.0)))
+        if r > 1.0:
+            if r > 1.0 + _R_TOL:
+                P[lo + j] = 0.0
+                if with_beta:
+                    beta[lo + j] = 0.0
+                status[lo + j] = STATUS_RUPTURED
+                ii[j, 0] = -1
+                continue
+            r = 1.0
+        iq, uq = stencil(1.0 - math.sqrt(1.0 - r), 0.0, tab.hq, nq)
+        ii[j, 2] = iq
+        ff[j, 2] = uq
+    for j in range(hi - lo):
+        if ii[j, 0] < 0:
+            continue
+        i = lo + j
+        ix = ii[j, 0]
+        it = ii[j, 1]
+        iq = ii[j, 2]
+        wx = weights(ff[j, 0])
+        wq = weights(ff[j, 2])
+        wt = weights(ff[j, 1])
+        v = V[i]
+        sg = S[i]
+        if with_beta:
+            pv, bv = _pb_sums(tab, ix, iq, it, wx, wq, wt)
+            beta[i] = _beta_ref(v, sg) * (1.0 + math.sqrt(math.sqrt(v)) * bv)
+        else:
+            pv = tensor_sum3(tab.p, ix, iq, it, wx, wq, wt)  # p alone: half the cache footprint of pb
+        P[i] = pv / _pscale(v, sg)
+        status[i] = STATUS_OK
+
+
 @pjit
 def sliding_lookup_many(tab, V, S, theta):
-    """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status)."""
+    """Array version of :func:`sliding_lookup` (1-D arrays of equal length n): (P, beta, status).
+
+    Evaluated in blocks (:func:`_sliding_block`): the same interpolant as the scalar
+    kernel to round-off (S = 0 and bad inputs: bit for bit). Measured for 1e7 random
+    points at general S on one core: 2.8 s point by point, 1.2-1.3 s in blocks.
+    """
     n = V.shape[0]
+    if S.shape[0] != n or theta.shape[0] != n:
+        raise DomainError("sliding_lookup_many: V, S and theta must have the same length")
     P = np.empty(n)
     beta = np.empty(n)
     status = np.empty(n, dtype=np.int64)
-    for i in numba.prange(n):
-        P[i], beta[i], status[i] = sliding_lookup(tab, V[i], S[i], theta[i])
+    swc = _swx_consts(tab.hxs)
+    for k in numba.prange((n + _BLOCK - 1) // _BLOCK):
+        lo = k * _BLOCK
+        _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, beta, status, True)
     return P, beta, status
+
+
+@pjit
+def sliding_P_many(tab, V, S, theta, P):
+    """P(V, S, theta) only into ``P`` (n,) for 1-D V, S, theta; returns the number of bad points.
+
+    Bad points (status != 0 of :func:`sliding_lookup`: out of range, ruptured) get
+    P = 0 and are counted. Same values as :func:`sliding_lookup_many`'s P.
+    """
+    n = V.shape[0]
+    if S.shape[0] != n or theta.shape[0] != n or P.shape[0] != n:
+        raise DomainError("sliding_P_many: V, S, theta and P must have the same length")
+    status = np.empty(n, dtype=np.int64)
+    swc = _swx_consts(tab.hxs)
+    for k in numba.prange((n + _BLOCK - 1) // _BLOCK):
+        lo = k * _BLOCK
+        _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, P, status, False)
+    nbad = 0
+    for i in numba.prange(n):
+        if status[i] != STATUS_OK:
+            nbad += 1
+    return nbad
 
 
 @pjit
@@ -1416,6 +1607,11 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     return tab._replace(build_time_s=build_time, **errors)
 
 
+def _interleave(p, b) -> np.ndarray:
+    """``BridgeTable.pb``: p and b of shape (nx, nq, ntheta) as one C array (nx, nq, ntheta, 2)."""
+    return np.ascontiguousarray(np.stack([np.asarray(p, dtype=np.float64), np.asarray(b, dtype=np.float64)], axis=-1))
+
+
 def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
     x, q, t = _axes(spec)
     shapes = {"p": ((spec.nx, spec.nq, spec.ntheta), np.shape(p)), "b": ((spec.nx, spec.nq, spec.ntheta), np.shape(b)),
@@ -1433,7 +1629,7 @@ def _assemble(spec: TableSpec, p, b, s, build_time_s, **meta) -> BridgeTable:
         p=np.ascontiguousarray(p, dtype=np.float64), b=np.ascontiguousarray(b, dtype=np.float64),
         s=np.ascontiguousarray(s, dtype=np.float64),
         p0=np.ascontiguousarray(p[:, 0, :], dtype=np.float64), b0=np.ascontiguousarray(b[:, 0, :], dtype=np.float64),
-        build_time_s=float(build_time_s), check_theta_max=float(spec.check_theta_max), n_check=0.0,
+        pb=_interleave(p, b), build_time_s=float(build_time_s), check_theta_max=float(spec.check_theta_max), n_check=0.0,
         err_P_max=np.nan, err_P_rms=np.nan, err_P0_max=np.nan, err_beta_max=np.nan, err_beta_rms=np.nan,
         err_theta_max=np.nan, err_theta_rms=np.nan, err_Sstar_max=np.nan, err_Sstar_rms=np.nan,
     )
@@ -1561,7 +1757,7 @@ def cache_path(spec: TableSpec, solver_version: str) -> Path:
     return cache_dir() / f"bridge_table_{h}.npz"
 
 
-_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0", "band_lo", "band_hi")]
+_FLOAT_FIELDS = [f for f in BridgeTable._fields if f not in ("p", "b", "s", "p0", "b0", "band_lo", "band_hi", "pb")]
 
 
 def save_table(tab: BridgeTable, path: Path, spec: TableSpec, solver_version: str) -> None:
@@ -1595,7 +1791,7 @@ def load_table(path: Path) -> BridgeTable:
         spec = TableSpec(**json.loads(str(z["spec"])))
     lo, hi = _crossing_band(s, spec)
     return BridgeTable(p=p, b=b, s=s, p0=np.ascontiguousarray(p[:, 0, :]), b0=np.ascontiguousarray(b[:, 0, :]),
-                       band_lo=lo, band_hi=hi, **floats)
+                       band_lo=lo, band_hi=hi, pb=_interleave(p, b), **floats)
 
 
 def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
@@ -1627,7 +1823,8 @@ def table_info(tab: BridgeTable) -> dict:
                    "S": "0 .. S*(V, theta) (exact rupture gap)",
                    "small_volume": "V < V_min at S = 0 via matched asymptotics",
                    "exact_band": "S > 0 within a few cells of the branch crossing theta_c(V): exact solver"},
-        "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes) / 1e6,
+        "memory_MB": (tab.p.nbytes + tab.b.nbytes + tab.s.nbytes + tab.p0.nbytes + tab.b0.nbytes
+                      + (tab.pb.nbytes if isinstance(tab.pb, np.ndarray) else 0)) / 1e6,
         "build_time_s": tab.build_time_s,
         "errors": {
             "n_points": int(tab.n_check), "theta_max_deg": math.degrees(tab.check_theta_max),
