@@ -125,12 +125,21 @@ def main():
         dt = time.perf_counter() - t0
         print(f"{name:37s} {dt:8.3f} s for {n:.0e}  -> {n / dt:.3g} /s")
 
-    sstar, _ = T.rupture_lookup_many(tab, V, th)
+    # General S uniform in [0, S*). Points in the exact band around the branch crossing
+    # theta_c(V) (about 2 % of this sample) go to the exact solver, ~0.1 ms each: the
+    # interpolating kernels are timed on the rest, the band separately.
+    bare = tab._replace(band_lo=np.zeros(0), band_hi=np.zeros(0), r_exact=2.0)
+    sstar, _ = T.rupture_lookup_many(bare, V, th)
     S = sstar * rng.uniform(0, 1, n)
+    exact = T._needs_exact_np(tab, np.log(V), S, th)
+    print(f"points in the exact band: {exact.mean() * 100:.2f} %")
+    Vo, So, tho = (np.ascontiguousarray(a[~exact]) for a in (V, S, th))
+    no = Vo.size
+    Po = np.empty(no)
     for name, fn, argv in [
-        ("sliding_lookup_many general S", T.sliding_lookup_many, (tab, V, S, th)),
-        ("sliding_P_many general S", T.sliding_P_many, (tab, V, S, th, P)),
-        ("sliding_dPdV_many general S", T.sliding_dPdV_many, (tab, V, S, th)),
+        ("sliding_lookup_many general S", T.sliding_lookup_many, (tab, Vo, So, tho)),
+        ("sliding_P_many general S", T.sliding_P_many, (tab, Vo, So, tho, Po)),
+        ("sliding_dPdV_many general S", T.sliding_dPdV_many, (tab, Vo, So, tho)),
     ]:
         t0 = time.perf_counter()
         fn(*(a[:10] if isinstance(a, np.ndarray) else a for a in argv))
@@ -138,13 +147,24 @@ def main():
         t0 = time.perf_counter()
         fn(*argv)
         dt = time.perf_counter() - t0
-        print(f"{name:37s} {dt:8.3f} s for {n:.0e}  -> {n / dt:.3g} /s")
+        print(f"{name:37s} {dt:8.3f} s for {no:.2e} (outside the band) -> {no / dt:.3g} /s")
+    nb = min(int(exact.sum()), 2000)
+    if nb:
+        Vb, Sb, thb = (np.ascontiguousarray(a[exact][:nb]) for a in (V, S, th))
+        t0 = time.perf_counter()
+        T.sliding_lookup_many(tab, Vb, Sb, thb)
+        dt = time.perf_counter() - t0
+        print(f"{'sliding_lookup_many, band (exact)':37s} {dt:8.3f} s for {nb}  -> {dt / nb * 1e3:.3f} ms per point")
+        t0 = time.perf_counter()
+        T.sliding_P_many(bare, V, S, th, P)
+        dt = time.perf_counter() - t0
+        print(f"{'sliding_P_many, all, band off':37s} {dt:8.3f} s for {n:.0e}  -> {n / dt:.3g} /s")
 
-    m = min(n, 1_000_000)
-    _, beta, _ = T.sliding_lookup_many(tab, V[:m], S[:m], th[:m])
-    T.pinned_lookup_many(tab, V[:10], S[:10], beta[:10], th[:10])
+    m = min(no, 1_000_000)
+    _, beta, _ = T.sliding_lookup_many(tab, Vo[:m], So[:m], tho[:m])
+    T.pinned_lookup_many(tab, Vo[:10], So[:10], beta[:10], tho[:10])
     t0 = time.perf_counter()
-    T.pinned_lookup_many(tab, V[:m], S[:m], beta[:m], th[:m] + 0.05)
+    T.pinned_lookup_many(tab, Vo[:m], So[:m], beta[:m], tho[:m] + 0.05)
     dt = time.perf_counter() - t0
     print(f"{'pinned_lookup_many general S':37s} {dt:8.3f} s for {m:.0e}  -> {m / dt:.3g} /s")
     print(f"threads: NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}")

@@ -96,7 +96,7 @@ def eligible(net, theta_r, theta_a, tab) -> bool:
 @jit
 def _build_sliding(tab, u, V, theta, G, col):
     for i in range(1, u.shape[0]):
-        P, beta, st = _t.sliding_lookup(tab, V[i], 0.0, theta)
+        P, beta, st = _t.sliding_lookup_s0(tab, V[i], theta)
         if st != 0:
             return i
         G[i, col] = beta / u[i]

@@ -723,9 +723,28 @@ def sliding_lookup(tab, V, S, theta):
     st = _check_inputs(tab, V, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    x = math.log(V)
-    if _needs_exact(tab, x, S, theta):
+    if _needs_exact(tab, math.log(V), S, theta):
         return _sliding_exact(V, S, theta)
+    return _sliding_table(tab, V, S, theta)
+
+
+@jit
+def sliding_lookup_s0(tab, V, theta):
+    """:func:`sliding_lookup` at S = 0 (touching spheres; never needs the exact solver).
+
+    Without the exact branch the function stays small enough for LLVM to inline and
+    vectorise the loops over bridges that call it (the lattice runs).
+    """
+    st = _check_inputs(tab, V, 0.0, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    return _sliding_table(tab, V, 0.0, theta)
+
+
+@jit
+def _sliding_table(tab, V, S, theta):
+    """(P, beta, status) interpolated from the table; inputs already checked."""
+    x = math.log(V)
     st, pv, bv = _eval_values(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
@@ -1075,7 +1094,7 @@ def sliding_P_s0_many(tab, V, theta, P):
     n = V.shape[0]
     nbad = 0
     for i in numba.prange(n):
-        p, _, st = sliding_lookup(tab, V[i], 0.0, theta[i])
+        p, _, st = sliding_lookup_s0(tab, V[i], theta[i])
         P[i] = p
         if st != STATUS_OK:
             nbad += 1
