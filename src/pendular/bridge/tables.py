@@ -723,9 +723,10 @@ def sliding_lookup(tab, V, S, theta):
     st = _check_inputs(tab, V, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    if _needs_exact(tab, math.log(V), S, theta):
+    x = math.log(V)
+    if S > 0.0 and _needs_exact(tab, x, S, theta):
         return _sliding_exact(V, S, theta)
-    return _sliding_table(tab, V, S, theta)
+    return _sliding_table(tab, V, x, S, theta)
 
 
 @jit
@@ -738,13 +739,12 @@ def sliding_lookup_s0(tab, V, theta):
     st = _check_inputs(tab, V, 0.0, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    return _sliding_table(tab, V, 0.0, theta)
+    return _sliding_table(tab, V, math.log(V), 0.0, theta)
 
 
 @jit
-def _sliding_table(tab, V, S, theta):
-    """(P, beta, status) interpolated from the table; inputs already checked."""
-    x = math.log(V)
+def _sliding_table(tab, V, x, S, theta):
+    """(P, beta, status) interpolated from the table at x = ln V; inputs already checked."""
     st, pv, bv = _eval_values(tab, x, S, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
@@ -763,7 +763,7 @@ def sliding_dPdV(tab, V, S, theta):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     x = math.log(V)
-    if _needs_exact(tab, x, S, theta):
+    if S > 0.0 and _needs_exact(tab, x, S, theta):
         return _sliding_dPdV_exact(V, S, theta)
     st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, theta)
     if st != STATUS_OK:
@@ -877,7 +877,7 @@ def pinned_lookup(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, st
     th, st, pv, _, _, _, _ = _pinned_core(tab, V, S, beta, theta_guess)
-    if st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
+    if S > 0.0 and st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
         return _pinned_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, st
@@ -906,7 +906,7 @@ def pinned_dPdV(tab, V, S, beta, theta_guess):
     if st != STATUS_OK:
         return 0.0, 0.0, 0.0, st
     th, st, pv, px, pt, bx, bt = _pinned_core(tab, V, S, beta, theta_guess)
-    if st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
+    if S > 0.0 and st == STATUS_OK and _needs_exact(tab, math.log(V), S, th):
         return _pinned_dPdV_exact(tab, V, S, beta)
     if st != STATUS_OK and st != STATUS_THETA_BELOW and st != STATUS_THETA_ABOVE:
         return 0.0, 0.0, 0.0, st
