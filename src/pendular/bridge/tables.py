@@ -739,7 +739,13 @@ def sliding_lookup_s0(tab, V, theta):
     st = _check_inputs(tab, V, 0.0, theta)
     if st != STATUS_OK:
         return 0.0, 0.0, st
-    return _sliding_table(tab, V, math.log(V), 0.0, theta)
+    st, pv, bv = _eval_values(tab, math.log(V), 0.0, theta)
+    if st != STATUS_OK:
+        return 0.0, 0.0, st
+    # D = sqrt(2/pi) V^(1/2), beta_ref = (2/pi)^(1/4) V^(1/4): one V^(1/4) instead of
+    # three more square roots and a division (the lattice runs live on this path)
+    e = math.sqrt(math.sqrt(V))
+    return pv / (_SQRT_TWO_PI_INV * e * e), _QRT_TWO_PI_INV * e * (1.0 + e * bv), STATUS_OK
 
 
 @jit
