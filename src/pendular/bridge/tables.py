@@ -976,6 +976,12 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
     nx = tab.p.shape[0]
     nq = tab.p.shape[1]
     nt = tab.p.shape[2]
+    blo = tab.band_lo
+    bhi = tab.band_hi
+    nbd = blo.shape[0]
+    x0 = tab.x0
+    inv_hx = 1.0 / tab.hx
+    q_layer = tab.r_exact <= 1.0
     ii = np.empty((_BLOCK, 3), dtype=np.int64)   # ix, it, iq; ix = -1: point done
     ff = np.empty((_BLOCK, 6))                   # ux, ut, uq, x, phi, T
     for i in range(lo, hi):
@@ -989,7 +995,11 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
         if st == STATUS_OK and sg != 0.0:
             x = math.log(v)
             ph, _ = _tmap(tab, theta[i])
-            exact = _in_band(tab, x, ph) or (tab.r_exact <= 1.0 and _needs_exact(tab, x, sg, theta[i]))
+            if nbd > 0:  # _in_band, by hand with the band hoisted out of the loop
+                c = min(max(int((x - x0) * inv_hx), 0), nbd - 1)
+                exact = blo[c] <= ph <= bhi[c]
+            if not exact and q_layer:
+                exact = _needs_exact(tab, x, sg, theta[i])
         if st != STATUS_OK or sg == 0.0 or exact:
             p, b, st = sliding_lookup(tab, v, sg, theta[i])
             P[i] = p
