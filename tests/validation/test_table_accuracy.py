@@ -80,6 +80,7 @@ def test_band_covers_the_branch_crossing(tab, solver):
     (c) without the band, the table misses it near theta_c (so the band is needed)."""
     from pendular.bridge import profile
 
+    theta_cs = {}
     for V in (0.03, 0.2, 0.7):
         # bisect on the jump: S* rises towards theta_c from below and falls beyond it
         lo, hi = math.radians(60.0), math.radians(85.0)
@@ -90,7 +91,7 @@ def test_band_covers_the_branch_crossing(tab, solver):
                 lo = mid
             else:
                 hi = mid
-        theta_c = 0.5 * (lo + hi)
+        theta_c = theta_cs[V] = 0.5 * (lo + hi)
         x = math.log(V)
         assert T._in_band_np(tab, np.array([x]), np.array([theta_c]))[0], V
         c = int((x - tab.x0) / tab.hx)
@@ -115,7 +116,7 @@ def test_band_covers_the_branch_crossing(tab, solver):
     # (c) the table alone, 1 deg below theta_c at V = 0.2, q = 0.9
     bare = tab._replace(band_lo=np.zeros(0), band_hi=np.zeros(0))
     V = 0.2
-    t = math.radians(77.85 - 1.0)
+    t = theta_cs[V] - math.radians(1.0)
     S = T.gap_from_q(0.9, V, profile.rupture_nb(V, t)[7])
     exact = solver.sliding(V, S, t, -1.0, 0.0)
     P_bare = T.sliding_lookup(bare, V, S, t)[0]

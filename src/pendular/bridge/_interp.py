@@ -94,6 +94,51 @@ def dweights_np(u):
     return w
 
 
+def _weighted_rows(context, builder, signature, args, width, stride):
+    """Codegen shared by the tensor sums: sum_ij wx[i] wq[j] row(ix+i, iq+j) as one vector.
+
+    Each row starts at element ((ix+i) nq + iq+j) nt + it, times ``stride`` (the number of
+    interleaved tables), and is loaded as a ``width``-vector; the 16 rows are accumulated
+    with fused multiply-adds. Returns (accumulator, the four wt weights, i32 type).
+    """
+    ary = context.make_array(signature.args[0])(context, builder, args[0])
+    shape = cgutils.unpack_tuple(builder, ary.shape, signature.args[0].ndim)
+    nq, nt = shape[1], shape[2]
+    i0, j0, k0 = (context.cast(builder, v, t, types.intp) for v, t in zip(args[1:4], signature.args[1:4]))
+    wxs, wqs, wts = ([builder.extract_value(w, m) for m in range(4)] for w in args[4:7])
+    vty = ir.VectorType(ir.DoubleType(), width)
+    vfma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty, vty, vty]),
+                                          f"llvm.fma.v{width}f64")
+    i32 = ir.IntType(32)
+    acc = None
+    for i in range(4):
+        row_i = builder.mul(builder.add(i0, ir.Constant(i0.type, i)), nq)
+        for j in range(4):
+            off = builder.add(builder.mul(builder.add(row_i, builder.add(j0, ir.Constant(j0.type, j))), nt), k0)
+            if stride != 1:
+                off = builder.mul(off, ir.Constant(off.type, stride))
+            ptr = builder.bitcast(builder.gep(ary.data, [off]), vty.as_pointer())
+            v = builder.load(ptr, align=8)
+            w = builder.fmul(wxs[i], wqs[j])
+            wv = builder.insert_element(ir.Constant(vty, ir.Undefined), w, ir.Constant(i32, 0))
+            wv = builder.shuffle_vector(wv, ir.Constant(vty, ir.Undefined),
+                                        ir.Constant(ir.VectorType(i32, width), [0] * width))
+            acc = builder.fmul(wv, v) if acc is None else builder.call(vfma, [wv, v, acc])
+    return acc, wts, i32
+
+
+def _dot_wt(builder, acc, wts, i32, lane0, step):
+    """sum_k acc[lane0 + step k] wt[k] (fused multiply-adds, k = 0..3)."""
+    r = builder.fmul(builder.extract_element(acc, ir.Constant(i32, lane0)), wts[0])
+    for k in range(1, 4):
+        r = builder.fma(builder.extract_element(acc, ir.Constant(i32, lane0 + step * k)), wts[k], r)
+    return r
+
+
+def _weights_ok(wx, wq, wt):
+    return all(isinstance(w, types.UniTuple) and w.count == 4 and w.dtype == types.float64 for w in (wx, wq, wt))
+
+
 @intrinsic
 def tensor_sum3(typingctx, a, ix, iq, it, wx, wq, wt):
     """sum_ijk wx[i] wq[j] wt[k] a[ix+i, iq+j, it+k] for a C-contiguous float64 3-D array ``a``.
@@ -106,34 +151,13 @@ def tensor_sum3(typingctx, a, ix, iq, it, wx, wq, wt):
     """
     if not (isinstance(a, types.Array) and a.ndim == 3 and a.layout == "C" and a.dtype == types.float64):
         return None
-    if not all(isinstance(w, types.UniTuple) and w.count == 4 and w.dtype == types.float64 for w in (wx, wq, wt)):
+    if not _weights_ok(wx, wq, wt):
         return None
     sig = types.float64(a, ix, iq, it, wx, wq, wt)
 
     def codegen(context, builder, signature, args):
-        ary = context.make_array(signature.args[0])(context, builder, args[0])
-        _, nq, nt = cgutils.unpack_tuple(builder, ary.shape, 3)
-        i0, j0, k0 = (context.cast(builder, v, t, types.intp) for v, t in zip(args[1:4], signature.args[1:4]))
-        wxs, wqs, wts = ([builder.extract_value(w, m) for m in range(4)] for w in args[4:7])
-        vty = ir.VectorType(ir.DoubleType(), 4)
-        vfma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty, vty, vty]),
-                                              "llvm.fma.v4f64")
-        i32 = ir.IntType(32)
-        acc = None
-        for i in range(4):
-            row_i = builder.mul(builder.add(i0, ir.Constant(i0.type, i)), nq)
-            for j in range(4):
-                off = builder.add(builder.mul(builder.add(row_i, builder.add(j0, ir.Constant(j0.type, j))), nt), k0)
-                ptr = builder.bitcast(builder.gep(ary.data, [off]), vty.as_pointer())
-                v = builder.load(ptr, align=8)
-                w = builder.fmul(wxs[i], wqs[j])
-                wv = builder.insert_element(ir.Constant(vty, ir.Undefined), w, ir.Constant(i32, 0))
-                wv = builder.shuffle_vector(wv, ir.Constant(vty, ir.Undefined), ir.Constant(ir.VectorType(i32, 4), [0] * 4))
-                acc = builder.fmul(wv, v) if acc is None else builder.call(vfma, [wv, v, acc])
-        r = builder.fmul(builder.extract_element(acc, ir.Constant(i32, 0)), wts[0])
-        for k in range(1, 4):
-            r = builder.fma(builder.extract_element(acc, ir.Constant(i32, k)), wts[k], r)
-        return r
+        acc, wts, i32 = _weighted_rows(context, builder, signature, args, 4, 1)
+        return _dot_wt(builder, acc, wts, i32, 0, 1)
 
     return sig, codegen
 
@@ -149,37 +173,13 @@ def tensor_sum3_pair(typingctx, a, ix, iq, it, wx, wq, wt):
     """
     if not (isinstance(a, types.Array) and a.ndim == 4 and a.layout == "C" and a.dtype == types.float64):
         return None
-    if not all(isinstance(w, types.UniTuple) and w.count == 4 and w.dtype == types.float64 for w in (wx, wq, wt)):
+    if not _weights_ok(wx, wq, wt):
         return None
     sig = types.UniTuple(types.float64, 2)(a, ix, iq, it, wx, wq, wt)
 
     def codegen(context, builder, signature, args):
-        ary = context.make_array(signature.args[0])(context, builder, args[0])
-        _, nq, nt, _ = cgutils.unpack_tuple(builder, ary.shape, 4)
-        i0, j0, k0 = (context.cast(builder, v, t, types.intp) for v, t in zip(args[1:4], signature.args[1:4]))
-        wxs, wqs, wts = ([builder.extract_value(w, m) for m in range(4)] for w in args[4:7])
-        vty = ir.VectorType(ir.DoubleType(), 8)
-        vfma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty, vty, vty]),
-                                              "llvm.fma.v8f64")
-        i32 = ir.IntType(32)
-        acc = None
-        for i in range(4):
-            row_i = builder.mul(builder.add(i0, ir.Constant(i0.type, i)), nq)
-            for j in range(4):
-                off = builder.add(builder.mul(builder.add(row_i, builder.add(j0, ir.Constant(j0.type, j))), nt), k0)
-                off = builder.mul(off, ir.Constant(off.type, 2))
-                ptr = builder.bitcast(builder.gep(ary.data, [off]), vty.as_pointer())
-                v = builder.load(ptr, align=8)
-                w = builder.fmul(wxs[i], wqs[j])
-                wv = builder.insert_element(ir.Constant(vty, ir.Undefined), w, ir.Constant(i32, 0))
-                wv = builder.shuffle_vector(wv, ir.Constant(vty, ir.Undefined), ir.Constant(ir.VectorType(i32, 8), [0] * 8))
-                acc = builder.fmul(wv, v) if acc is None else builder.call(vfma, [wv, v, acc])
-        out = []
-        for c in range(2):
-            r = builder.fmul(builder.extract_element(acc, ir.Constant(i32, c)), wts[0])
-            for k in range(1, 4):
-                r = builder.fma(builder.extract_element(acc, ir.Constant(i32, 2 * k + c)), wts[k], r)
-            out.append(r)
+        acc, wts, i32 = _weighted_rows(context, builder, signature, args, 8, 2)
+        out = [_dot_wt(builder, acc, wts, i32, c, 2) for c in range(2)]
         return context.make_tuple(builder, signature.return_type, out)
 
     return sig, codegen

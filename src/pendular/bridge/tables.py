@@ -90,7 +90,8 @@ from numba.extending import overload
 
 from pendular._jit import jit, pjit
 from pendular.bridge import profile as _exact
-from pendular.bridge._interp import dweights, dweights_np, stencil, stencil_np, tensor_sum3, tensor_sum3_pair, weights, weights_np
+from pendular.bridge._interp import (dweights, dweights_np, stencil, stencil_np, tensor_sum3, tensor_sum3_np,
+                                     tensor_sum3_pair, weights, weights_np)
 from pendular.errors import DomainError, NoSolutionError
 
 TABLE_FORMAT = "pendular-bridge-table-9"
@@ -1219,15 +1220,6 @@ def _gather2(a, ix, wx, it, wt):
     return out
 
 
-def _gather3(a, ix, wx, iq, wq, it, wt):
-    out = np.zeros(ix.shape)
-    for i in range(4):
-        for j in range(4):
-            for k in range(4):
-                out += wx[..., i] * wq[..., j] * wt[..., k] * a[ix + i, iq + j, it + k]
-    return out
-
-
 def _status_np(tab, V, S, theta):
     V, S, theta = (np.asarray(a, dtype=np.float64) for a in (V, S, theta))
     st = np.zeros(V.shape, dtype=np.int64)
@@ -1283,8 +1275,8 @@ def _values_np(tab, x, S, theta):
         q = 1.0 - np.sqrt(np.where(ok, 1.0 - r, 0.0))
         iq, uq = stencil_np(q, 0.0, tab.hq, nq)
         wq = weights_np(uq)
-        pn = _gather3(tab.p, ix, wx, iq, wq, it, wt)
-        bn = _gather3(tab.b, ix, wx, iq, wq, it, wt)
+        pn = tensor_sum3_np(tab.p, ix, wx, iq, wq, it, wt)
+        bn = tensor_sum3_np(tab.b, ix, wx, iq, wq, it, wt)
         stn = np.where(ok, STATUS_OK, STATUS_RUPTURED)
         p[nz], b[nz], st[nz] = np.where(ok, pn, 0.0), np.where(ok, bn, 0.0), stn
     return st, p, b
