@@ -52,6 +52,23 @@ def test_rupture_is_a_fold_of_the_family(V, theta_deg):
     assert pr._det_rp(mode, V, Ls, res) < 0.0  # unstable side
 
 
+def test_rupture_fold_where_the_corrector_stalls_at_its_noise_floor():
+    # A node of the fine table's S* grid where solver version 3 lost the fold: the arclength
+    # corrector stalled at a residual of 1.6e-13 (just above its 1e-13 goal) at the first
+    # regula falsi trial, which was then taken as "past the fold" and cut the bracket
+    # short; S* came out 3.5e-8 low and the fold P 7e-5 off. The fold condition catches it.
+    V, theta = 0.00011838547726343537, 1.2040691807671955
+    o = pr.rupture_nb(V, theta)
+    assert o[0] == pr.OK
+    mode = pr._sliding_mode(theta)
+    x = np.array([o[4], o[1], o[7]])
+    G, J, res = np.empty(3), np.empty((2, 3)), np.empty(pr._R_N)
+    c = np.array([x[0], abs(x[1]) + 1 / x[0], x[0] + x[2]])
+    assert pr._fold_system(mode, theta, V, x, c, pr.TOL, pr._length_scale(x[0], x[1]), res, G, J)
+    assert abs(G[2]) < 1e-6  # the normalised determinant; it was 1.1e-3
+    assert pr.sliding_nb(V, o[7] * (1 - 1e-9), theta)[0] == pr.OK
+
+
 def test_small_volume_rupture_scales_like_cube_root():
     """As V -> 0 the bridge sees two parallel plates: S*/V^(1/3) tends to a constant."""
     for theta in (0.0, 30 * DEG):
@@ -132,3 +149,34 @@ def test_rupture_gap_near_a_branch_crossing(theta_deg):
     solver.solve_sliding(V, S_star * (1 - 1e-6), theta)
     with pytest.raises(NoSolutionError, match="rupture"):
         solver.solve_sliding(V, S_star * (1 + 1e-6), theta)
+
+
+@pytest.mark.parametrize("V,theta_deg", CASES)
+def test_fold_newton_from_a_neighbour_finds_the_same_fold(V, theta_deg):
+    """profile.fold_from_nb (Newton on the extended fold system, used to fill the table's S*
+    grid along theta) from the fold at a neighbouring angle lands on the fold that the
+    continuation from S = 0 (rupture_nb) finds, and a bridge exists just below it only."""
+    theta = theta_deg * DEG
+    ref = pr.rupture_nb(V, theta)
+    nb = pr.rupture_nb(V, max(theta - 0.5 * DEG, 0.0) if theta_deg else 0.5 * DEG)
+    o = pr.fold_from_nb(V, theta, nb[4], nb[1], nb[7])
+    assert o[0] == pr.OK
+    assert o[7] == pytest.approx(ref[7], rel=1e-11)
+    assert o[3] == theta and o[6] == pytest.approx(V, rel=1e-12)
+    # its own residuals: on the family, and the normalised determinant vanishes
+    mode = pr._sliding_mode(theta)
+    x = np.array([o[4], o[1], o[7]])
+    G, J, res = np.empty(3), np.empty((2, 3)), np.empty(pr._R_N)
+    c = np.array([x[0], abs(x[1]) + 1 / x[0], x[0] + x[2]])
+    assert pr._fold_system(mode, theta, V, x, c, pr.TOL, pr._length_scale(x[0], x[1]), res, G, J)
+    assert np.abs(G).max() < 1e-10
+    # P at the fold agrees to first order in the position along the family (S only to second)
+    assert o[1] == pytest.approx(ref[1], rel=1e-5)
+    assert pr.sliding_nb(V, o[7] * (1 - 1e-7), theta)[0] == pr.OK
+    assert pr.sliding_nb(V, o[7] * (1 + 1e-7), theta)[0] == pr.BEYOND_RUPTURE
+
+
+def test_fold_newton_rejects_bad_input():
+    assert pr.fold_from_nb(-1.0, 0.5, 0.1, -1.0, 0.1)[0] == pr.BAD_INPUT
+    assert pr.fold_from_nb(0.01, 2.0, 0.1, -1.0, 0.1)[0] == pr.BAD_INPUT
+    assert pr.fold_from_nb(0.01, 0.5, -0.1, -1.0, 0.1)[0] == pr.BAD_INPUT

@@ -221,3 +221,24 @@ def test_small_volume_continuation_vs_solver(tab, solver):
         ratio = P * math.sqrt(V) / (-np.cos(th) * math.sqrt(2 * math.pi))
         assert np.all(np.abs(ratio - 1) < 10 * V ** 0.25)
         assert np.all(np.abs(beta / (2 * V / math.pi) ** 0.25 - 1) < 10 * V ** 0.25)
+
+
+def test_sstar_nodes_are_full_fold_solves(tab, solver):
+    """The build fills the S* grid by continuing the fold along theta, with full solves
+    (rupture_nb, the family followed from S = 0) only around the branch crossing. Every
+    node must be the fold a full solve finds: all nodes near the crossing of five rows
+    that have one, and random nodes elsewhere."""
+    spec = T.PRESETS["default"]
+    xs, ts = T._sstar_axes(spec)
+    assert tab.s.shape == (xs.size, ts.size)
+    sstar = tab.s * np.cbrt(np.exp(xs))[:, None]
+    peak = np.argmax(sstar, axis=1)
+    rows = np.flatnonzero((peak > 0) & (peak < ts.size - 1))
+    assert rows.size > 10
+    rng = np.random.default_rng(99)
+    nodes = [(i, j) for i in rng.choice(rows, 5, replace=False)
+             for j in range(max(peak[i] - 20, 0), min(peak[i] + 21, ts.size))]
+    nodes += list(zip(rng.integers(0, xs.size, 150), rng.integers(0, ts.size, 150)))
+    got = np.array([sstar[i, j] for i, j in nodes])
+    want = np.array([solver.rupture(math.exp(xs[i]), ts[j])[7] for i, j in nodes])
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=0)

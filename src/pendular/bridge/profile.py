@@ -29,7 +29,9 @@ Solvers on top of the shot (damped Newton iterations with this exact Jacobian):
 sliding (V, S, theta -> r0, P), pinned (V, S, beta -> r0, P), and the
 rupture gap S*(V, theta): the end of the stable constant-volume sliding family,
 followed from S = 0 by pseudo-arclength continuation in (r0, P, S) up to the
-first zero of det d(angle, volume)/d(r0, P) (the fold; see :func:`_fold`).
+first zero of det d(angle, volume)/d(r0, P) (the fold; see :func:`_fold`);
+and, from a nearby fold point, the same fold by Newton iteration on the extended
+system (:func:`fold_from_nb`, which fills the table's S* grid along theta).
 Small contact angles (theta < THETA_SWITCH) stop the sliding shot on the
 tangent-angle event and pinned shots stop on the ray at the filling angle, so
 that a nearly tangential contact (theta -> 0) stays well conditioned.
@@ -45,7 +47,7 @@ import numpy as np
 
 from pendular._jit import jit
 
-SOLVER_VERSION = "3"
+SOLVER_VERSION = "4"
 """Changes whenever a change in this module can change solver output (table cache key)."""
 
 TOL = 1e-11
@@ -742,8 +744,11 @@ def _arc_point(mode, V, theta, xa, ta, sigma, c, tol, Ls, res, x, t):
                 small = False
             x[i] = xt[i]
             F[i] = Fn[i]
+        # At the noise floor of the integration (which can lie just above 1e-13) the
+        # iterate wanders by round-off and the residual stops falling: converged too.
+        stalled = nFn > 0.5 * nF
         nF = nFn
-        converged = nF < 1e-13 or (small and nF < 1e-10)
+        converged = nF < 1e-13 or ((small or stalled) and nF < 1e-12)
     if not converged:
         return False
     _jac_scaled(mode, V, Ls, res, c, J)
@@ -1233,6 +1238,113 @@ def rupture_nb(V, theta, tol=TOL):
     _fill_out(res, fold_x, mode, theta, OK, o7)
     out[:7] = o7
     out[7] = fold_x[2]
+    return out
+
+
+@jit
+def _fold_system(mode, theta, V, x, c, tol, Ls, res, G, J):
+    """The extended (fold) system at x = [r0, P, S]: G = [F1, F2, D], J its (F1, F2) rows (scaled).
+
+    D is the determinant of d(F1, F2)/d(r0, P) at fixed S, normalised by the lengths
+    of its two columns (the sine of the angle between them), so it is O(1) and
+    vanishes exactly where :func:`_det_rp` does.  Returns False if the shot fails.
+    """
+    event, target = _event_of(mode, theta)
+    shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+    if res[_R_STATUS] != 0:
+        return False
+    _residuals(mode, theta, V, Ls, res, G)
+    _jac_scaled(mode, V, Ls, res, c, J)
+    n0 = math.hypot(J[0, 0], J[1, 0])
+    n1 = math.hypot(J[0, 1], J[1, 1])
+    if not (n0 > 0.0 and n1 > 0.0):
+        return False
+    G[2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) / (n0 * n1)
+    return True
+
+
+_FOLD_FD = 1e-7      # scaled step of the one-sided difference for the D row of the fold Jacobian
+_FOLD_STEP = 0.05    # largest scaled Newton step of the fold iteration (it starts next to the root)
+_FOLD_MAXIT = 20
+
+
+@jit
+def fold_from_nb(V, theta, r0, P, S, tol=TOL):
+    """The rupture fold S*(V, theta) by Newton iteration from a nearby fold point (r0, P, S).
+
+    Solves the extended system F1 = F2 = 0, D = 0 (:func:`_fold_system`) for
+    (r0, P, S), the standard way of continuing a fold point in a parameter
+    (Moore & Spence, SIAM J. Numer. Anal. 17, 567 (1980)).  The D row of the
+    Jacobian is differenced once at the start and kept (a chord iteration; it
+    converges in 3-5 shots from the neighbouring node of a table row); the
+    (F1, F2) rows are exact.  Used to fill the table's S* grid along a row in
+    theta, from the fold of the previous node.  This solves for *a* point where
+    the stable family ends; which one it converges to depends on the guess, so the
+    caller must check that it is the one :func:`rupture_nb` finds (near the branch
+    crossing theta_c(V) two such points lie close together; see ``tables``).
+    Returns float64[8] as :func:`rupture_nb`; status NOT_CONVERGED when the
+    iteration fails (then call :func:`rupture_nb`).
+    """
+    out = np.zeros(8)
+    out[0] = NOT_CONVERGED
+    if not _check_inputs(V, S, theta) or theta < 0.0 or theta >= _HALF_PI or not (r0 > 0.0) or P != P:
+        out[0] = BAD_INPUT
+        return out
+    mode = _sliding_mode(theta)
+    res = np.empty(_R_N)
+    x = np.empty(3)
+    x[0] = r0
+    x[1] = P
+    x[2] = S
+    c = np.empty(3)
+    c[0] = r0
+    c[1] = abs(P) + 1.0 / r0
+    c[2] = r0 + S
+    Ls = _length_scale(r0, P)
+    G = np.empty(3)
+    Gp = np.empty(3)
+    J = np.empty((2, 3))
+    Jp = np.empty((2, 3))
+    M = np.empty((3, 3))
+    d = np.empty(3)
+    xp = np.empty(3)
+    rhs = np.empty(3)
+    for it in range(_FOLD_MAXIT):
+        if it == 0:
+            for p in range(3):
+                for i in range(3):
+                    xp[i] = x[i]
+                xp[p] += _FOLD_FD * c[p]
+                if not _fold_system(mode, theta, V, xp, c, tol, Ls, res, Gp, Jp):
+                    return out
+                M[2, p] = Gp[2]
+        if not _fold_system(mode, theta, V, x, c, tol, Ls, res, G, J):
+            return out
+        if it == 0:
+            for p in range(3):
+                M[2, p] = (M[2, p] - G[2]) / _FOLD_FD
+        for p in range(3):
+            M[0, p] = J[0, p]
+            M[1, p] = J[1, p]
+        for i in range(3):
+            rhs[i] = -G[i]
+        if not _solve3(M, rhs, d):
+            return out
+        dn = max(abs(d[0]), abs(d[1]), abs(d[2]))
+        if dn != dn:
+            return out
+        if dn < 1e-12:
+            # converged: res holds the shot at x (the remaining step is below round-off)
+            o7 = np.empty(7)
+            _fill_out(res, x, mode, theta, OK, o7)
+            out[:7] = o7
+            out[7] = x[2]
+            return out
+        lam = 1.0 if dn < _FOLD_STEP else _FOLD_STEP / dn
+        for i in range(3):
+            x[i] += lam * d[i] * c[i]
+        if not (x[0] > 0.0) or x[2] < 0.0:
+            return out
     return out
 
 

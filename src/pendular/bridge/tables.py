@@ -94,7 +94,7 @@ from pendular.bridge._interp import (dweights, dweights_np, stencil, stencil_np,
                                      tensor_sum3_pair, weights, weights_np)
 from pendular.errors import DomainError, NoSolutionError
 
-TABLE_FORMAT = "pendular-bridge-table-9"
+TABLE_FORMAT = "pendular-bridge-table-10"
 """Version of the table layout; part of the cache key."""
 
 STATUS_OK = 0
@@ -252,11 +252,16 @@ class SolverFns(NamedTuple):
     theta, r_neck, force, V] (r0_guess <= 0 means "none"), and
     ``rupture(V, theta) -> out[8]``, the bridge at the rupture fold with S* in out[7]
     (pendular.bridge.profile.rupture_nb); the q = 1 nodes are taken from it.
+    Optional ``fold_from(V, theta, r0, P, S) -> out[8]``: the same fold by Newton
+    iteration from a nearby fold point (profile.fold_from_nb). With it the S* grid
+    is filled by continuation along theta (``_fold_grid``), several times faster;
+    without it every node is a full ``rupture`` solve.
     """
 
     sliding: object
     rupture: object
     version: str
+    fold_from: object = None
 
 
 # --------------------------------------------------------------------------- kernels
@@ -953,6 +958,18 @@ def _log1p_via_log(a):
 _BLOCK = 256
 """Points per block of the general-S array kernels (their scratch stays in L1)."""
 
+_STATUS_DEFERRED = -1  # internal: a block left this point to the exact solver
+
+
+@jit
+def _sliding_deferred(V, S, theta, P, beta, status, with_beta, i):
+    """The exact-solver lookup of point i that :func:`_sliding_block` deferred."""
+    p, b, st = _sliding_exact(V[i], S[i], theta[i])
+    P[i] = p
+    if with_beta:
+        beta[i] = b
+    status[i] = st
+
 
 @jit
 def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
@@ -964,8 +981,9 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
     chain of dependent transcendentals and table reads is long (~300 cycles), so
     a loop over whole points runs latency-bound; short passes over independent
     points let the CPU overlap them (measured 1.5x). S = 0 and bad inputs are
-    done in pass 1 by :func:`sliding_lookup` itself, and so are points that need the exact
-    solver (:func:`_needs_exact`). ``swc`` = :func:`_swx_consts` (tab.hxs).
+    done in pass 1; points that need the exact solver (:func:`_needs_exact`) get status
+    ``_STATUS_DEFERRED`` and are left to the caller (:func:`_sliding_deferred`, in a loop
+    of its own). ``swc`` = :func:`_swx_consts` (tab.hxs).
 
     Same interpolant as :func:`sliding_lookup`, to round-off: the 64-point sums are
     summed in another order, and T, T* come from 1/sqrt(V), exp(-x/6) and
@@ -1001,8 +1019,14 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
                 exact = blo[c] <= ph <= bhi[c]
             if not exact and q_layer:
                 exact = _needs_exact(tab, x, sg, theta[i])
-        if st != STATUS_OK or sg == 0.0 or exact:
-            p, b, st = sliding_lookup(tab, v, sg, theta[i])
+        if exact:
+            # left to the caller's second loop (_sliding_deferred): keeps the exact solver,
+            # and everything LLVM would inline of it, out of this function
+            status[i] = _STATUS_DEFERRED
+            ii[j, 0] = -1
+            continue
+        if st != STATUS_OK or sg == 0.0:
+            p, b, st = sliding_lookup_s0(tab, v, theta[i]) if st == STATUS_OK else (0.0, 0.0, st)
             P[i] = p
             if with_beta:
                 beta[i] = b
@@ -1077,6 +1101,9 @@ def sliding_lookup_many(tab, V, S, theta):
     for k in numba.prange((n + _BLOCK - 1) // _BLOCK):
         lo = k * _BLOCK
         _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, beta, status, True)
+    for i in numba.prange(n):
+        if status[i] == _STATUS_DEFERRED:
+            _sliding_deferred(V, S, theta, P, beta, status, True, i)
     return P, beta, status
 
 
@@ -1097,6 +1124,8 @@ def sliding_P_many(tab, V, S, theta, P):
         _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, P, status, False)
     nbad = 0
     for i in numba.prange(n):
+        if status[i] == _STATUS_DEFERRED:
+            _sliding_deferred(V, S, theta, P, P, status, False, i)
         if status[i] != STATUS_OK:
             nbad += 1
     return nbad
@@ -1554,7 +1583,132 @@ def _make_build_kernels(solver: SolverFns):
                     pg = out[1]
         return res
 
-    return rupture_grid, sliding_lines
+    fold_rows = None
+    if solver.fold_from is not None:
+        fold_from = solver.fold_from
+        dev_max = _FOLD_DEVIATION
+
+        @numba.njit(parallel=True, nogil=True)
+        def fold_rows(V, theta):
+            # S* along each row (fixed V) by continuation in theta: Newton on the fold
+            # system from the linear extrapolation of the two previous nodes, accepted
+            # only where S* stays close to that extrapolation; else a full solve.
+            nr = V.shape[0]
+            nt = theta.shape[0]
+            res = np.empty((nr, nt, 8))
+            full = np.zeros((nr, nt), dtype=np.int8)
+            for i in numba.prange(nr):
+                for j in range(nt):
+                    ok = False
+                    if j >= 1:
+                        w = 0.0
+                        if j >= 2:
+                            w = (theta[j] - theta[j - 1]) / (theta[j - 1] - theta[j - 2])
+                        r0 = res[i, j - 1, 4]
+                        pg = res[i, j - 1, 1]
+                        sg = res[i, j - 1, 7]
+                        if j >= 2:
+                            r0 += w * (r0 - res[i, j - 2, 4])
+                            pg += w * (pg - res[i, j - 2, 1])
+                            sg += w * (sg - res[i, j - 2, 7])
+                        if r0 > 0.0 and sg > 0.0:
+                            o = fold_from(V[i], theta[j], r0, pg, sg)
+                            ok = o[0] == 0.0 and o[7] > 0.0
+                            for k in range(8):
+                                ok = ok and math.isfinite(o[k])
+                            if ok and j >= 2:
+                                step = abs(res[i, j - 1, 7] - res[i, j - 2, 7]) * w
+                                ok = abs(o[7] - sg) <= dev_max * step + 1e-12 * sg
+                    if not ok:
+                        o = rupture_nb(V[i], theta[j])
+                        full[i, j] = 1
+                    for k in range(8):
+                        res[i, j, k] = o[k]
+            return res, full
+
+    return rupture_grid, sliding_lines, fold_rows
+
+
+_FOLD_DEVIATION = 0.25  # largest change of S* from its linear extrapolation, in units of the last step
+_FOLD_WINDOW = 6        # S* nodes on each side of a row's interior peak recomputed by full solves
+_FOLD_AGREE = 1e-9      # relative S* agreement of continuation and full solve that ends the window
+
+
+def _fold_grid(V, theta, kernels, on_rows=None):
+    """Rupture folds on the grid V x theta: float64 (nV, ntheta, 8), rows of :func:`rupture_nb`.
+
+    With a continuation kernel, every row is filled in theta from the previous
+    nodes, and then checked. The continuation follows the fold that it starts
+    on, and near the branch crossing theta_c(V) it can step onto the fold of the
+    other branch (the two lie within ~1e-3 of each other). So on every row
+    whose S* peaks inside the theta range (the crossing), the ``_FOLD_WINDOW``
+    nodes on each side of the peak are recomputed by full solves, and the window
+    is widened while a full solve at its edge disagrees with the continuation
+    there (by more than ``_FOLD_AGREE``). The last node of every row is always
+    recomputed and compared, and a row that fails that check is recomputed
+    whole. Result: the same S* as full solves everywhere (to ~1e-12, tested).
+    """
+    rupture_grid, _, fold_rows = kernels
+    nv, nt = V.size, theta.size
+    if fold_rows is None:
+        out = np.empty((nv, nt, 8))
+        for i in range(nv):
+            out[i] = rupture_grid(np.full(nt, V[i]), theta)
+            if on_rows is not None:
+                on_rows(1)
+        return out
+    chunk = max(1, min(16, nv))
+    parts = []
+    for i0 in range(0, nv, chunk):
+        parts.append(fold_rows(V[i0:i0 + chunk], theta))
+        if on_rows is not None:
+            on_rows(min(chunk, nv - i0))
+    out = np.concatenate([p[0] for p in parts])
+    full = np.concatenate([p[1] for p in parts]).astype(bool)
+
+    def solve(nodes):
+        # full solves at (row, column) pairs, in one parallel call; returns them
+        nodes = [(i, j) for i, j in nodes if not full[i, j]]
+        if not nodes:
+            return {}
+        ii, jj = np.array(nodes).T
+        res = rupture_grid(V[ii], theta[jj])
+        return {(i, j): res[n] for n, (i, j) in enumerate(nodes)}
+
+    def agrees(cont, exact):
+        return exact[0] == 0 and abs(cont[7] - exact[7]) <= _FOLD_AGREE * exact[7]
+
+    def replace(found):
+        for (i, j), r in found.items():
+            out[i, j] = r
+            full[i, j] = True
+
+    # last node of every row
+    found = solve([(i, nt - 1) for i in range(nv)])
+    bad_rows = [i for (i, j), r in found.items() if not agrees(out[i, j], r)]
+    replace(found)
+    if bad_rows:
+        replace(solve([(i, j) for i in bad_rows for j in range(nt)]))
+    # windows around interior peaks, widened until the continuation agrees at both edges
+    peak = np.argmax(out[:, :, 7], axis=1)
+    lo = {i: max(int(peak[i]) - _FOLD_WINDOW, 0) for i in range(nv) if 0 < peak[i] < nt - 1}
+    hi = {i: min(int(peak[i]) + _FOLD_WINDOW, nt - 1) for i in lo}
+    todo = [(i, j) for i in lo for j in range(lo[i], hi[i] + 1)]
+    while todo:
+        cont = {node: out[node].copy() for node in todo}
+        found = solve(todo)
+        replace(found)
+        todo = []
+        for i in list(lo):
+            for edge, step, bound in ((lo, -1, 0), (hi, 1, nt - 1)):
+                j = edge[i]
+                if (i, j) in found and not agrees(cont[(i, j)], found[(i, j)]) and j != bound:
+                    # the continuation was on another fold at this edge: widen the window
+                    new = [min(max(j + step * m, 0), nt - 1) for m in range(1, _FOLD_WINDOW + 1)]
+                    edge[i] = new[-1]
+                    todo.extend((i, jn) for jn in new)
+        todo = sorted(set(todo))
+    return out
 
 
 def _default_solver() -> SolverFns:
@@ -1562,7 +1716,7 @@ def _default_solver() -> SolverFns:
     import pendular
 
     version = getattr(profile, "SOLVER_VERSION", pendular.__version__)
-    return SolverFns(profile.sliding_nb, profile.rupture_nb, str(version))
+    return SolverFns(profile.sliding_nb, profile.rupture_nb, str(version), profile.fold_from_nb)
 
 
 def _fail(what, V, S, theta, status):
@@ -1581,7 +1735,8 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     spec = PRESETS[spec] if isinstance(spec, str) else spec
     solver = solver or _default_solver()
     t_start = time.perf_counter()
-    rupture_grid, sliding_lines = _make_build_kernels(solver)
+    kernels = _make_build_kernels(solver)
+    rupture_grid, sliding_lines, _ = kernels
     x, q, t = _axes(spec)
     xs, ts = _sstar_axes(spec)
     k = spec.s_refine
@@ -1595,18 +1750,13 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
         from tqdm.auto import tqdm
         bar = tqdm(total=xs.size + spec.nx, desc="bridge table", unit="V")
     try:
-        folds = np.empty((xs.size, ts.size, 8))
-        for i in range(xs.size):
-            # the rupture folds on the fine S* grid, one volume at a time so the bar moves
-            fold = rupture_grid(np.full(ts.size, Vs[i]), ts)
-            bad = (fold[:, 0] != 0) | ~np.all(np.isfinite(fold), axis=1) | ~(fold[:, 7] > 0)
-            if bad.any():
-                j = int(np.flatnonzero(bad)[0])
-                _fail("rupture gap", Vs[i], np.nan, ts[j], fold[j, 0])
-            folds[i] = fold
-            sstar[i] = fold[:, 7]
-            if bar is not None:
-                bar.update(1)
+        # the rupture folds on the fine S* grid
+        folds = _fold_grid(Vs, ts, kernels, on_rows=bar.update if bar is not None else None)
+        bad = (folds[:, :, 0] != 0) | ~np.all(np.isfinite(folds), axis=2) | ~(folds[:, :, 7] > 0)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            _fail("rupture gap", Vs[i], np.nan, ts[j], folds[i, j, 0])
+        sstar[:] = folds[:, :, 7]
         for i in range(spec.nx):
             # then the q lines of each volume, ending at the fold bridges of the coarse nodes
             fold = folds[i * k, ::k]
@@ -1629,7 +1779,7 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
         if bar is not None:
             bar.close()
     tab = _assemble(spec, p, b, sstar / np.cbrt(Vs)[:, None], build_time_s=0.0)
-    errors = measure_errors(tab, spec, solver, kernels=(rupture_grid, sliding_lines))
+    errors = measure_errors(tab, spec, solver, kernels=kernels)
     build_time = time.perf_counter() - t_start
     return tab._replace(build_time_s=build_time, **errors)
 
@@ -1712,7 +1862,7 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
     q[: n // 4] = 0.0
     V = np.exp(x)
     # compiling the parallel build kernels costs seconds: reuse the build's own
-    rupture_grid, sliding_lines = kernels or _make_build_kernels(solver)
+    rupture_grid, sliding_lines, _ = kernels or _make_build_kernels(solver)
     fold = rupture_grid(V, th)
     if np.any(fold[:, 0] != 0):
         i = int(np.flatnonzero(fold[:, 0])[0])

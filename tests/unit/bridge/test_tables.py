@@ -529,3 +529,79 @@ def test_interleaved_pair_sums_equal_separate_sums(tab):
         np.testing.assert_array_equal(a, b)
     assert T.table_info(tab)["memory_MB"] == pytest.approx(
         sum(getattr(tab, f).nbytes for f in ("p", "b", "s", "p0", "b0", "pb")) / 1e6)
+
+
+# --- the S* grid by fold continuation, with a stand-in branch crossing ------------------------
+# Two fold sheets: A rises with theta; B runs 1e-3 above A up to THETA_X and falls beyond. The
+# full solve (rupture) returns A below THETA_X and B above, like the real stable family
+# at the branch crossing theta_c(V). The stand-in continuations err in the ways the real
+# one could: they stay on the sheet they started on, or jump to the other one too early.
+THETA_X = 1.2
+
+
+@numba.njit(cache=True)
+def sheet(V, theta, which):
+    base = V ** (1.0 / 3.0)
+    if which == 0:
+        return base * (1.0 + 0.5 * theta)
+    return base * (1.0 + 0.5 * min(theta, THETA_X) + 1e-3 - 0.3 * max(theta - THETA_X, 0.0))
+
+
+@numba.njit(cache=True)
+def fold_out(V, theta, S):
+    out = np.zeros(8)
+    out[1] = -1.0 / S
+    out[2] = 0.3
+    out[3] = theta
+    out[4] = 0.5 * S
+    out[6] = V
+    out[7] = S
+    return out
+
+
+@numba.njit(cache=True)
+def crossing_rupture(V, theta):
+    return fold_out(V, theta, sheet(V, theta, 0 if theta < THETA_X else 1))
+
+
+@numba.njit(cache=True)
+def nearest_sheet(V, theta, r0, P, S):
+    # stays on the nearer sheet: follows A past THETA_X (A goes on rising there)
+    a = sheet(V, theta, 0)
+    b = sheet(V, theta, 1)
+    return fold_out(V, theta, a if abs(a - S) < abs(b - S) else b)
+
+
+@numba.njit(cache=True)
+def early_jump(V, theta, r0, P, S):
+    # steps onto B ten nodes before the crossing (in steps of the grid below)
+    return fold_out(V, theta, sheet(V, theta, 0 if theta < THETA_X - 10 * 0.0125 else 1))
+
+
+@numba.njit(cache=True)
+def ends_at_crossing(V, theta, r0, P, S):
+    # A has no fold beyond THETA_X: the iteration fails there
+    out = fold_out(V, theta, sheet(V, theta, 0 if theta < THETA_X else 1))
+    if theta >= THETA_X and S < sheet(V, theta, 1) * (1.0 - 1e-4):
+        out[0] = 1.0
+    return out
+
+
+@pytest.mark.parametrize("fold_from, raw_wrong", [(nearest_sheet, True), (early_jump, True), (ends_at_crossing, False)])
+def test_fold_grid_by_continuation_equals_full_solves(fold_from, raw_wrong):
+    theta = np.arange(0.0, 1.5, 0.0125)
+    V = np.array([1e-6, 0.01, 0.3])
+    solver = T.SolverFns(fake_sliding, crossing_rupture, "fake-crossing", fold_from)
+    kernels = T._make_build_kernels(solver)
+    got = T._fold_grid(V, theta, kernels)
+    want = np.array([[crossing_rupture(v, t) for t in theta] for v in V])
+    np.testing.assert_array_equal(got, want)
+    # where the stand-in continuation errs, the continuation alone is wrong somewhere (the
+    # checks are what make it right); most nodes come from it
+    raw, full = kernels[2](V, theta)
+    assert (raw[:, :, 7] != want[:, :, 7]).any() == raw_wrong
+    assert full.mean() < 0.5
+    # and without a continuation, every node is a full solve
+    plain = T._make_build_kernels(T.SolverFns(fake_sliding, crossing_rupture, "fake-crossing"))
+    assert plain[2] is None
+    np.testing.assert_array_equal(T._fold_grid(V, theta, plain), want)
