@@ -55,6 +55,15 @@ at S > 0 whose (V, theta) lies within ``TableSpec.band_margin_deg`` of theta_c
 by a central difference of three exact solves).
 The array lookups at general S (``sliding_lookup_many``, ``sliding_P_many``) run in
 blocks of points (``_sliding_block``): the same interpolant, to round-off.
+
+Building. The S* grid (36 100 folds for the default) is filled row by row in theta:
+each node's fold by Newton iteration on the extended fold system from the two
+previous nodes (``profile.fold_from_nb``, 3-5 shots instead of the ~50 of a
+continuation from S = 0), with full solves (``profile.rupture_nb``) wherever that
+iteration fails or moves S* away from the extrapolation, around each row's S*
+peak (the branch crossing, where two folds lie close together), and at the last
+node of every row as a check (``_fold_grid``). The q lines are then solved along q
+from S = 0, each warm-started from the previous node.
 Below V_min at S = 0 the small-volume asymptotics of touching spheres
 P sqrt(V) -> -cos(theta) sqrt(2 pi), beta V^(-1/4) -> (2/pi)^(1/4)
 are continued as p_hat = -2 cos(theta) + c1 V^(1/4) + c2 V^(1/2) (and c_hat
@@ -962,6 +971,16 @@ _STATUS_DEFERRED = -1  # internal: a block left this point to the exact solver
 
 
 @jit
+def _sstar_znodes(tab):
+    """exp(-x_k/3) at the x nodes x_k of the S* grid (the z weights of :func:`_swx` as V^(1/3) times these)."""
+    n = tab.s.shape[0]
+    zn = np.empty(n)
+    for k in range(n):
+        zn[k] = math.exp(-(tab.x0 + k * tab.hxs) / 3.0)
+    return zn
+
+
+@jit
 def _sliding_deferred(V, S, theta, P, beta, status, with_beta, i):
     """The exact-solver lookup of point i that :func:`_sliding_block` deferred."""
     p, b, st = _sliding_exact(V[i], S[i], theta[i])
@@ -986,8 +1005,9 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
     of its own). ``swc`` = :func:`_swx_consts` (tab.hxs).
 
     Same interpolant as :func:`sliding_lookup`, to round-off: the 64-point sums are
-    summed in another order, and T, T* come from 1/sqrt(V), exp(-x/6) and
-    :func:`_log1p_via_log` instead of exp(-x/2), exp(x/3) exp(-x/2) and log1p (a few
+    summed in another order, and T, T* and the S* weights come from e6 = exp(-x/6), e6^3,
+    ``zn`` and :func:`_log1p_via_log` instead of exp(-x/2), exp(x/3) exp(-x/2), exp((x - x_node)/3)
+    and log1p (a few
     ulp in r = T/T*; q = 1 - sqrt(1 - r) magnifies that by 1/(2 sqrt(1 - r)) near the
     fold, exactly as it magnifies the round-off of S itself: measured on 1e6 random
     points, at most 2e-13 relative in P, twice what a 1-ulp change of S causes there).
@@ -1002,7 +1022,12 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
     inv_hx = 1.0 / tab.hx
     q_layer = tab.r_exact <= 1.0
     ii = np.empty((_BLOCK, 3), dtype=np.int64)   # ix, it, iq; ix = -1: point done
-    ff = np.empty((_BLOCK, 6))                   # ux, ut, uq, x, phi, T
+    ff = np.empty((_BLOCK, 7))                   # ux, ut, uq, x, phi, T, V^(-1/6)
+    nxs = tab.s.shape[0]
+    nts = tab.s.shape[1]
+    # Made here rather than once by the caller: passed in as an argument (or replaced by
+    # rho^-k powers) it made the with_beta path 4-5x slower (LLVM; cause not found).
+    zn = _sstar_znodes(tab)
     for i in range(lo, hi):
         j = i - lo
         v = V[i]
@@ -1035,21 +1060,27 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
             continue
         ix, ux = stencil(x, tab.x0, tab.hx, nx)
         it, ut = stencil(ph, tab.t0, tab.ht, nt)
-        ex = 1.0 / math.sqrt(v)  # exp(-x/2)
+        e6 = math.exp(x * (-1.0 / 6.0))  # V^(-1/6): gives V^(-1/2) here, S*/sqrt(V) and z below
         ii[j, 0] = ix
         ii[j, 1] = it
         ff[j, 0] = ux
         ff[j, 1] = ut
         ff[j, 3] = x
         ff[j, 4] = ph
-        ff[j, 5] = _log1p_via_log(sg * ex)
+        ff[j, 5] = _log1p_via_log(sg * (e6 * e6 * e6))
+        ff[j, 6] = e6
     for j in range(hi - lo):
         if ii[j, 0] < 0:
             continue
-        x = ff[j, 3]
-        sh = _sstar_value_k(tab, swc, x, ff[j, 4])
-        # q of _eval_values; S*/sqrt(V) = s_hat V^(1/3 - 1/2): one exp instead of two
-        r = ff[j, 5] / _log1p_via_log(sh * math.exp(x * (-1.0 / 6.0)))
+        e6 = ff[j, 6]
+        # S* as _sstar_value_k, with z = exp((x - x_node)/3) = V^(1/3) exp(-x_node/3) from
+        # e6 and the node table zn instead of another exp per point (measured 1.76 -> 1.0 s
+        # per 1e7 on one core, with the V^(-1/2) from e6 too)
+        ixs, uxs = stencil(ff[j, 3], tab.x0, tab.hxs, nxs)
+        its, uts = stencil(ff[j, 4], tab.t0, tab.hts, nts)
+        sh = _sum2v(tab.s, ixs, _swx_w(swc, zn[ixs] / (e6 * e6)), its, weights(uts))
+        # q of _eval_values; S*/sqrt(V) = s_hat V^(1/3 - 1/2)
+        r = ff[j, 5] / _log1p_via_log(sh * e6)
         if r > 1.0:
             if r > 1.0 + _R_TOL:
                 P[lo + j] = 0.0
