@@ -242,3 +242,24 @@ def test_sstar_nodes_are_full_fold_solves(tab, solver):
     got = np.array([sstar[i, j] for i, j in nodes])
     want = np.array([solver.rupture(math.exp(xs[i]), ts[j])[7] for i, j in nodes])
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=0)
+
+
+@pytest.mark.parametrize("guess_deg", [60.0, 70.0, 78.0, 85.0])
+def test_pinned_inversion_above_the_branch_crossing(tab, guess_deg):
+    """Above theta_c(V) the rupture gap falls with theta, so a trial angle at which the
+    bridge has ruptured can lie above the root as well as below it. At V = 0.5 (theta_c =
+    73.3 deg) a bridge at theta = 78 deg and S = 0.995 S*(78 deg) exists only for theta in
+    about [69.9, 78.3] deg; the inversion must find it from a guess on either side."""
+    from pendular.bridge import profile as pr
+
+    V, th = 0.5, math.radians(78.0)
+    S = 0.995 * pr.rupture_nb(V, th)[7]
+    assert pr.sliding_nb(V, S, math.radians(80.0))[0] == pr.BEYOND_RUPTURE
+    o = pr.sliding_nb(V, S, th)
+    assert o[0] == pr.OK
+    thp, P, st = T.pinned_lookup(tab, V, S, o[2], math.radians(guess_deg))
+    assert st == T.STATUS_OK
+    assert thp == pytest.approx(th, abs=1e-9)  # in the exact band: the exact pinned solver
+    assert P == pytest.approx(o[1], rel=1e-9)
+    thn, Pn, stn = T.pinned_lookup_np(tab, np.array([V]), np.array([S]), np.array([o[2]]))
+    assert stn[0] == T.STATUS_OK and thn[0] == pytest.approx(th, abs=1e-9)

@@ -830,6 +830,7 @@ def _pinned_core(tab, V, S, beta, theta_guess):
     if th > hi:
         th = hi
     lo_ruptured = False
+    hi_ruptured = False
     lo_done = False   # table edges already evaluated (each is looked at once at most)
     hi_done = False
     for _ in range(_NEWTON_MAXIT):
@@ -839,9 +840,14 @@ def _pinned_core(tab, V, S, beta, theta_guess):
             hi_done = True
         st, pv, bv, px, bx, pt, bt = _eval(tab, x, S, th)
         if st == STATUS_RUPTURED:
-            # S* grows with theta: valid contact angles (and the root) lie above th.
-            lo = th
-            lo_ruptured = True
+            # Valid contact angles are those with S*(theta) >= S: above th where S* grows
+            # with theta (below the branch crossing theta_c(V)), below it where S* falls.
+            if _sstar_eval(tab, x, th)[2] >= 0.0:
+                lo = th
+                lo_ruptured = True
+            else:
+                hi = th
+                hi_ruptured = True
             if hi - lo < _NEWTON_TOL:
                 return th, STATUS_RUPTURED, 0.0, 0.0, 0.0, 0.0, 0.0
             th = 0.5 * (lo + hi)
@@ -856,19 +862,20 @@ def _pinned_core(tab, V, S, beta, theta_guess):
             if th <= tab.t0 and g < 0.0:
                 return th, STATUS_THETA_BELOW, pv, px, pt, bx, bt
             hi = th
+            hi_ruptured = False
         if g == 0.0:
             return th, STATUS_OK, pv, px, pt, bx, bt
         new = th - g / bt if bt < 0.0 else np.nan
         if not (new > lo and new < hi):
-            if new >= hi and hi == tab.t_max and not hi_done:
+            if new >= hi and hi == tab.t_max and not hi_done and not hi_ruptured:
                 new = hi      # root may lie above the table: look at its edge
             elif new <= lo and lo == tab.t0 and not lo_done and not lo_ruptured:
                 new = lo
             else:
                 new = 0.5 * (lo + hi)
         if abs(new - th) < _NEWTON_TOL:
-            if lo_ruptured and th - lo < 4.0 * _NEWTON_TOL:
-                # the bracket closed on the rupture edge: the root lies where no bridge exists
+            if (lo_ruptured and th - lo < 4.0 * _NEWTON_TOL) or (hi_ruptured and hi - th < 4.0 * _NEWTON_TOL):
+                # the bracket closed on a rupture edge: the root lies where no bridge exists
                 return th, STATUS_RUPTURED, 0.0, 0.0, 0.0, 0.0, 0.0
             return th, STATUS_OK, pv, px, pt, bx, bt
         th = new
@@ -1447,8 +1454,11 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
 
     def g(th):
         s, _, b = _values_np(tab, xg, Sg, th)
-        # a ruptured point counts as "root above" (S* grows with theta)
-        return s, np.where(s == STATUS_OK, b - target, np.inf)
+        # a ruptured point counts as "root above" where S* grows with theta, "root below"
+        # where it falls (above the branch crossing); the slope by a central difference
+        h = 1e-7
+        up = _sstar_np(tab, xg, np.minimum(th + h, tab.t_max)) >= _sstar_np(tab, xg, np.maximum(th - h, tab.t0))
+        return s, np.where(s == STATUS_OK, b - target, np.where(up, np.inf, -np.inf))
 
     lo = np.full(xg.shape, tab.t0)
     hi = np.full(xg.shape, tab.t_max)
@@ -1467,8 +1477,9 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
     sg[g_hi > 0] = STATUS_THETA_ABOVE
     th[g_hi > 0] = tab.t_max
     s_lo, _ = g(lo)
-    # bracket closed on the rupture edge: no root where a bridge exists
-    sg[(s_lo == STATUS_RUPTURED) & (sg == STATUS_OK)] = STATUS_RUPTURED
+    s_hi, _ = g(hi)
+    # bracket closed on a rupture edge: no root where a bridge exists
+    sg[((s_lo == STATUS_RUPTURED) | (s_hi == STATUS_RUPTURED)) & (sg == STATUS_OK)] = STATUS_RUPTURED
     _, p, _ = _values_np(tab, xg, Sg, th)
     theta = np.zeros(V.shape)
     P = np.zeros(V.shape)
