@@ -89,6 +89,7 @@ import math
 import os
 import tempfile
 import time
+import types
 from pathlib import Path
 from typing import NamedTuple
 
@@ -1591,84 +1592,101 @@ def gap_from_q(q, V, sstar):
     return rv * np.expm1(T)
 
 
-def _make_build_kernels(solver: SolverFns):
-    """Compile the grid-filling kernels around the given solver (not cached: one per solver)."""
-    sliding_nb = solver.sliding
-    rupture_nb = solver.rupture
+# Build kernels. Their bodies call the solver through the module globals _b_sliding,
+# _b_rupture and _b_fold_from. For the default solver they are compiled once and cached on
+# disk like every other kernel (a rebuild does not recompile them); for another solver
+# (tests, experiments) the same bodies are rebound to its functions and compiled uncached.
+_b_sliding = _exact.sliding_nb
+_b_rupture = _exact.rupture_nb
+_b_fold_from = _exact.fold_from_nb
 
-    @numba.njit(parallel=True, nogil=True)
-    def rupture_grid(V, theta):
-        n = V.shape[0]
-        res = np.empty((n, 8))
-        for i in numba.prange(n):
-            o = rupture_nb(V[i], theta[i])
-            for k in range(8):
-                res[i, k] = o[k]
-        return res
 
-    @numba.njit(parallel=True, nogil=True)
-    def sliding_lines(V, theta, S):
-        # one line in q per row, warm-started from its previous node
-        nl, nq = S.shape
-        res = np.empty((nl, nq, 7))
-        for l in numba.prange(nl):
-            r0 = -1.0
-            pg = 0.0
-            for j in range(nq):
-                out = sliding_nb(V[l], S[l, j], theta[l], r0, pg)
-                if out[0] != 0.0 and j > 0:
-                    out = sliding_nb(V[l], S[l, j], theta[l], -1.0, 0.0)
-                for k in range(7):
-                    res[l, j, k] = out[k]
-                if out[0] == 0.0:
-                    r0 = out[4]
-                    pg = out[1]
-        return res
+def _rupture_grid_body(V, theta):
+    n = V.shape[0]
+    res = np.empty((n, 8))
+    for i in numba.prange(n):
+        o = _b_rupture(V[i], theta[i])
+        for k in range(8):
+            res[i, k] = o[k]
+    return res
 
-    fold_rows = None
-    if solver.fold_from is not None:
-        fold_from = solver.fold_from
-        dev_max = _FOLD_DEVIATION
 
-        @numba.njit(parallel=True, nogil=True)
-        def fold_rows(V, theta):
-            # S* along each row (fixed V) by continuation in theta: Newton on the fold
-            # system from the linear extrapolation of the two previous nodes, accepted
-            # only where S* stays close to that extrapolation; else a full solve.
-            nr = V.shape[0]
-            nt = theta.shape[0]
-            res = np.empty((nr, nt, 8))
-            full = np.zeros((nr, nt), dtype=np.int8)
-            for i in numba.prange(nr):
-                for j in range(nt):
-                    ok = False
-                    if j >= 1:
-                        w = 0.0
-                        if j >= 2:
-                            w = (theta[j] - theta[j - 1]) / (theta[j - 1] - theta[j - 2])
-                        r0 = res[i, j - 1, 4]
-                        pg = res[i, j - 1, 1]
-                        sg = res[i, j - 1, 7]
-                        if j >= 2:
-                            r0 += w * (r0 - res[i, j - 2, 4])
-                            pg += w * (pg - res[i, j - 2, 1])
-                            sg += w * (sg - res[i, j - 2, 7])
-                        if r0 > 0.0 and sg > 0.0:
-                            o = fold_from(V[i], theta[j], r0, pg, sg)
-                            ok = o[0] == 0.0 and o[7] > 0.0
-                            for k in range(8):
-                                ok = ok and math.isfinite(o[k])
-                            if ok and j >= 2:
-                                step = abs(res[i, j - 1, 7] - res[i, j - 2, 7]) * w
-                                ok = abs(o[7] - sg) <= dev_max * step + 1e-12 * sg
-                    if not ok:
-                        o = rupture_nb(V[i], theta[j])
-                        full[i, j] = 1
+def _sliding_lines_body(V, theta, S):
+    # one line in q per row, warm-started from its previous node
+    nl, nq = S.shape
+    res = np.empty((nl, nq, 7))
+    for l in numba.prange(nl):
+        r0 = -1.0
+        pg = 0.0
+        for j in range(nq):
+            out = _b_sliding(V[l], S[l, j], theta[l], r0, pg)
+            if out[0] != 0.0 and j > 0:
+                out = _b_sliding(V[l], S[l, j], theta[l], -1.0, 0.0)
+            for k in range(7):
+                res[l, j, k] = out[k]
+            if out[0] == 0.0:
+                r0 = out[4]
+                pg = out[1]
+    return res
+
+
+def _fold_rows_body(V, theta):
+    # S* along each row (fixed V) by continuation in theta: Newton on the fold system
+    # from the linear extrapolation of the two previous nodes, accepted only where S*
+    # stays close to that extrapolation; else a full solve (flagged in `full`).
+    nr = V.shape[0]
+    nt = theta.shape[0]
+    res = np.empty((nr, nt, 8))
+    full = np.zeros((nr, nt), dtype=np.int8)
+    for i in numba.prange(nr):
+        for j in range(nt):
+            ok = False
+            if j >= 1:
+                w = 0.0
+                if j >= 2:
+                    w = (theta[j] - theta[j - 1]) / (theta[j - 1] - theta[j - 2])
+                r0 = res[i, j - 1, 4]
+                pg = res[i, j - 1, 1]
+                sg = res[i, j - 1, 7]
+                if j >= 2:
+                    r0 += w * (r0 - res[i, j - 2, 4])
+                    pg += w * (pg - res[i, j - 2, 1])
+                    sg += w * (sg - res[i, j - 2, 7])
+                if r0 > 0.0 and sg > 0.0:
+                    o = _b_fold_from(V[i], theta[j], r0, pg, sg)
+                    ok = o[0] == 0.0 and o[7] > 0.0
                     for k in range(8):
-                        res[i, j, k] = o[k]
-            return res, full
+                        ok = ok and math.isfinite(o[k])
+                    if ok and j >= 2:
+                        step = abs(res[i, j - 1, 7] - res[i, j - 2, 7]) * w
+                        ok = abs(o[7] - sg) <= _FOLD_DEVIATION * step + 1e-12 * sg
+            if not ok:
+                o = _b_rupture(V[i], theta[j])
+                full[i, j] = 1
+            for k in range(8):
+                res[i, j, k] = o[k]
+    return res, full
 
-    return rupture_grid, sliding_lines, fold_rows
+
+_BUILD_BODIES = (_rupture_grid_body, _sliding_lines_body, _fold_rows_body)
+_default_build_kernels = None  # compiled (from the disk cache) on the first build
+
+
+def _make_build_kernels(solver: SolverFns):
+    """(rupture_grid, sliding_lines, fold_rows) around ``solver``; fold_rows is None without
+    ``solver.fold_from``. Cached on disk for the default solver, compiled afresh for others."""
+    global _default_build_kernels
+    if (solver.sliding, solver.rupture, solver.fold_from) == (_b_sliding, _b_rupture, _b_fold_from):
+        if _default_build_kernels is None:
+            _default_build_kernels = tuple(numba.njit(parallel=True, nogil=True, cache=True)(f) for f in _BUILD_BODIES)
+        return _default_build_kernels
+    env = dict(_rupture_grid_body.__globals__, _b_sliding=solver.sliding, _b_rupture=solver.rupture,
+               _b_fold_from=solver.fold_from)
+    kernels = [numba.njit(parallel=True, nogil=True)(types.FunctionType(f.__code__, env, f.__name__))
+               for f in _BUILD_BODIES]
+    if solver.fold_from is None:
+        kernels[2] = None
+    return tuple(kernels)
 
 
 _FOLD_DEVIATION = 0.25  # largest change of S* from its linear extrapolation, in units of the last step
