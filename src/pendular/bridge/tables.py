@@ -510,15 +510,9 @@ def _sstar_eval(tab, x, theta):
 
 @jit
 def _sstar_value(tab, x, ph):
-    """s_hat = S*/V^(1/3) only, at x inside the table and mapped theta coordinate ph."""
-    return _sstar_value_k(tab, _swx_consts(tab.hxs), x, ph)
-
-
-@jit
-def _sstar_value_k(tab, swc, x, ph):
-    """:func:`_sstar_value` with the S* grid's x-weight constants ``swc`` = :func:`_swx_consts` (tab.hxs)
-    hoisted out of a loop: the one value-only S* evaluation of the lookups (its own
+    """s_hat = S*/V^(1/3) only, at x inside the table and mapped theta coordinate ph (its own
     stencils: S* lives on a finer grid than p, b)."""
+    swc = _swx_consts(tab.hxs)
     ix, ux = stencil(x, tab.x0, tab.hxs, tab.s.shape[0])
     it, ut = stencil(ph, tab.t0, tab.hts, tab.s.shape[1])
     return _sum2v(tab.s, ix, _swx_w(swc, math.exp(swc[0] * ux)), it, weights(ut))
@@ -1081,10 +1075,10 @@ def _sliding_block(tab, swc, V, S, theta, lo, hi, P, beta, status, with_beta):
         if ii[j, 0] < 0:
             continue
         e6 = ff[j, 6]
-        # S* as _sstar_value_k, with z = exp((x - x_node)/3) = V^(1/3) exp(-x_node/3) from
+        # S* as _sstar_value, with z = exp((x - x_node)/3) = V^(1/3) exp(-x_node/3) from
         # e6 and the node table zn instead of another exp per point (measured 1.76 -> 1.0 s
         # per 1e7 on one core, with the V^(-1/2) from e6 too)
-        ixs, uxs = stencil(ff[j, 3], tab.x0, tab.hxs, nxs)
+        ixs, _ = stencil(ff[j, 3], tab.x0, tab.hxs, nxs)
         its, uts = stencil(ff[j, 4], tab.t0, tab.hts, nts)
         sh = _sum2v(tab.s, ixs, _swx_w(swc, zn[ixs] / (e6 * e6)), its, weights(uts))
         # q of _eval_values; S*/sqrt(V) = s_hat V^(1/3 - 1/2)
