@@ -32,3 +32,7 @@ def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool 
         u = f" {unit}" if unit else ""
         raise DomainError(f"{name} = {value!r}{u} is outside the allowed range {lb}{lo:g}, {hi:g}{rb}{u}")
     return v
+
+
+class OutputError(PendularError, OSError):
+    """A file could not be written (full disk, read-only directory, ...); the message names the path."""

@@ -1,0 +1,96 @@
+"""One way to write a file: all of it under its final name, or nothing.
+
+Every file the package writes (results, checkpoints, prepared beds, table
+caches, figures) goes through :func:`atomic_write`: the content is written to a
+temporary file in the destination's directory, flushed and fsync'ed, then
+renamed over the destination (``os.replace`` is atomic on POSIX within one
+file system). On any failure, including KeyboardInterrupt, the temporary file
+is removed and the old destination is left untouched.
+
+Errors of the file system become :class:`pendular.errors.OutputError` with one
+line that names the path ("no space left writing PATH", "permission denied
+writing PATH", ...), so the CLI prints it and exits with status 2.
+
+Libraries that write through their own C code (HDF5) are not handed the
+temporary path: they render into memory (``bytes``) and this module writes the
+bytes, so a full disk is an ``OSError`` here and never a crash inside HDF5.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+from pendular.errors import OutputError
+
+__all__ = ["atomic_write", "write_bytes_atomic", "describe_os_error", "TMP_SUFFIX"]
+
+#: Suffix of the temporary files (``.NAME.XXXXXX.tmp`` next to the destination).
+TMP_SUFFIX = ".tmp"
+
+_WHY = {
+    errno.ENOSPC: "no space left",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EROFS: "read-only file system",
+    errno.ENOENT: "directory does not exist",
+    errno.ENOTDIR: "a parent is not a directory",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EISDIR: "is a directory",
+}
+
+
+def describe_os_error(exc: OSError, path: str | os.PathLike[str], action: str = "writing") -> str:
+    """One line for an OSError met while writing ``path``: "no space left writing PATH"."""
+    why = _WHY.get(exc.errno or -1, exc.strerror or type(exc).__name__)
+    shown = str(path)
+    if len(shown) > 200:
+        shown = shown[:90] + "..." + shown[-90:]
+    return f"{why} {action} {shown!r}"
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
+    """Write ``path`` atomically: ``write(fh)`` fills a temporary binary file, then it is renamed.
+
+    ``write`` receives an open binary file object positioned at 0. Returns the
+    destination path. Raises :class:`OutputError` (one line naming the path)
+    for file-system errors; any other exception from ``write`` propagates
+    after the temporary file is removed.
+    """
+    p = Path(path)
+    directory = p.parent if str(p.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:200]}.", suffix=TMP_SUFFIX, dir=directory)
+    except OSError as exc:
+        raise OutputError(describe_os_error(exc, p)) from None
+    try:
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                write(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, p)
+        except OSError as exc:
+            raise OutputError(describe_os_error(exc, p)) from None
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes | bytearray | memoryview) -> Path:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_write`)."""
+    view = memoryview(data)
+
+    def _write(fh: BinaryIO) -> None:
+        fh.write(view)
+
+    return atomic_write(path, _write)
