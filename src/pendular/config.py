@@ -290,7 +290,7 @@ def config_from_dict(data: Mapping[str, Any], *,
     """Build and validate a :class:`RunConfig` from a nested mapping (a parsed TOML file).
 
     ``integrators`` are the registered integrator names; when given, the
-    integrator name is checked against them (see :func:`pendular.setups.integrator_names`).
+    integrator name is checked against them (see :func:`pendular.runs.integrator_names`).
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"a configuration must be a table of sections, got {data!r}")

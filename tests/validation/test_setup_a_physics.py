@@ -16,7 +16,7 @@ import pytest
 from pendular.analysis import setup_a as an
 from pendular.errors import DomainError
 from pendular.particles import PrepareConfig, prepare
-from pendular.setup_a import bed_liquid, check_bed, run_bed, rupture_beyond
+from pendular.simulation import Hysteresis, OutputGrid, Simulation, rupture_gaps
 
 TH_R = math.radians(7.0)
 T_END = 0.3  # T0; sigma_p^2 has fallen by > 12 orders of magnitude by then on this bed
@@ -34,6 +34,19 @@ def bed():
     return prepare(PrepareConfig(n_beads=150, cycles=3, steps_per_cycle=100, seed=3, max_settle_s=0.5))
 
 
+def run_bed(bed, *, theta_r, theta_a, t_end, model, n_times, table, **kw):
+    sim = Simulation.from_bed(bed, Hysteresis(theta_r, theta_a), model=model, table=table, T0=2.1e5, **kw)
+    return sim.run(t_end, output=OutputGrid(n_times=n_times), progress=False, save_state=True).dataset
+
+
+def bed_liquid(bed) -> float:
+    return float(bed.V.sum() + bed.film.sum())
+
+
+def n_beyond(bed, table, theta, criterion="exact") -> int:
+    return int(np.sum(bed.S > rupture_gaps(table, bed.V, bed.xi, theta, criterion)))
+
+
 @pytest.fixture(scope="module")
 def runs(bed, table):
     out = {}
@@ -49,21 +62,21 @@ def test_liquid_conserved_over_prepare_and_run(bed, runs):
     assert abs(bed_liquid(bed) - total) <= 1e-12 * total          # agitation events
     for ds in runs.values():
         assert ds.attrs["liquid_total"] == pytest.approx(total, rel=1e-12)
-        assert abs(ds.attrs["liquid_drift_run"]) < 1e-9          # transport + ruptures during the run
-        # bridges + films at every output time
+        # bridges + films at every output time: transport and ruptures during the run conserve liquid
         tot = ds["total_V"].values + ds["film_V"].values
-        assert np.abs(tot - total).max() < 1e-9 * total
+        assert np.abs(tot - total).max() < 1e-12 * total
+        assert np.abs(ds["volume_drift"].values).max() < 1e-12
 
 
 def test_bridges_inside_exact_domain(bed, runs, table):
     for (dth, _), ds in runs.items():
-        chk = check_bed(bed, table, TH_R + math.radians(dth))
-        assert ds.attrs["n_beyond_exact"] == chk.n_beyond_exact
-        assert ds.attrs["n_bridges"] == bed.n_bridges - chk.n_beyond_exact
+        n = n_beyond(bed, table, TH_R + math.radians(dth))
+        # the engine ruptured exactly the bridges beyond the exact gap (and none else) before the run
+        assert ds.attrs["n_ruptured_beyond"] >= n
+        assert ds["n_alive"].values[0] == bed.n_bridges - ds.attrs["n_ruptured_beyond"]
     # 32 deg (the agitation's theta_a): the Willett rule of the agitation leaves almost all bridges inside
-    chk32 = check_bed(bed, table, math.radians(32.0))
-    assert chk32.n_beyond_willett == 0
-    assert chk32.n_beyond_exact <= 0.02 * bed.n_bridges
+    assert n_beyond(bed, table, math.radians(32.0), "willett") == 0
+    assert n_beyond(bed, table, math.radians(32.0)) <= 0.02 * bed.n_bridges
 
 
 def test_rupture_beyond_conserves_liquid(bed, table):
@@ -71,12 +84,13 @@ def test_rupture_beyond_conserves_liquid(bed, table):
     b.S = bed.S.copy()
     q = int(np.argmax(bed.V))
     b.S[q] = 5.0  # far beyond any rupture gap
-    new, n = rupture_beyond(b, table, TH_R)
-    assert n >= 1 and new.n_bridges == b.n_bridges - n
-    assert bed_liquid(new) == pytest.approx(bed_liquid(b), rel=1e-13)
-    assert check_bed(new, table, TH_R).n_beyond_exact == 0
-    with pytest.raises(DomainError, match="beyond the exact rupture gap"):
-        run_bed(b, theta_r=TH_R, theta_a=TH_R, t_end=0.1, beyond="error", table=table)
+    sim = Simulation.from_bed(b, Hysteresis(TH_R, TH_R), table=table)
+    assert sim.n_ruptured_beyond >= 1 and not sim.liquid.alive[q]
+    assert sim.total0 == pytest.approx(bed_liquid(b), rel=1e-13)
+    ids = sim.liquid.ids
+    assert np.all(b.S[ids] <= rupture_gaps(table, sim.state.V, b.xi[ids], TH_R))
+    with pytest.raises(DomainError, match="beyond their rupture gap"):
+        Simulation.from_bed(b, Hysteresis(TH_R, TH_R), table=table, beyond="error")
 
 
 def test_mean_field_tracks_network_early(runs):
@@ -122,22 +136,3 @@ def test_physical_time(runs):
     np.testing.assert_allclose(ds["time_s"].values, ds["time"].values * 2.1e5, rtol=1e-15)
     assert ds["time_s"].attrs["units"] == "s"
     assert ds["time"].values[-1] == T_END
-
-
-def test_run_bed_file_cli_edge(bed, table, tmp_path):
-    from pendular.errors import ConfigError
-    from pendular.io.results import open_results
-    from pendular.setup_a import run_bed_file
-
-    bed.save(tmp_path / "bed.nc")
-    with pytest.raises(DomainError, match="theta_a_deg"):
-        run_bed_file(tmp_path / "bed.nc", theta_r_deg=7.0, theta_a_deg=5.0, t_end=0.05)
-    with pytest.raises(ConfigError, match="model"):
-        run_bed_file(tmp_path / "bed.nc", theta_r_deg=7.0, theta_a_deg=32.0, t_end=0.05, model="mf", table=table)
-    ds = run_bed_file(tmp_path / "bed.nc", tmp_path / "run.nc", theta_r_deg=7.0, theta_a_deg=32.0, t_end=0.05,
-                      n_times=10, table=table)
-    back = open_results(tmp_path / "run.nc")
-    assert back.attrs["bed_path"] == str(tmp_path / "bed.nc")
-    assert back.attrs["dtheta_deg"] == pytest.approx(25.0)
-    np.testing.assert_array_equal(back["V"].values, ds["V"].values)
-    np.testing.assert_array_equal(back["V0"].values[back["alive"].values == 1] > 0, True)

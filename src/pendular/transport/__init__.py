@@ -3,8 +3,8 @@
 from pendular.transport.bench import bench, time_to_solution
 from pendular.transport.diffusion import EffectiveDiffusion, effective_diffusion
 from pendular.transport.integrators import INTEGRATORS, TransportProblem, get_integrator, register
-from pendular.transport.simulate import SimulationResult, simulate
+from pendular.transport.simulate import simulate
 from pendular.transport.state import IntegrationError, TransportParams, TransportState, initial_state
 
 __all__ = ["bench", "time_to_solution", "effective_diffusion", "EffectiveDiffusion", "INTEGRATORS", "TransportProblem", "get_integrator", "register", "simulate",
-           "SimulationResult", "IntegrationError", "TransportParams", "TransportState", "initial_state"]
+           "IntegrationError", "TransportParams", "TransportState", "initial_state"]

@@ -14,7 +14,7 @@ def register(group: click.Group) -> None:
     group.add_command(cycle)
 
 
-from pendular.cli_common import InputError, echo_json, user_errors
+from pendular.cli.common import InputError, echo_json, user_errors
 
 
 @click.command()

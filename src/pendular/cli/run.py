@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from pendular.cli_common import echo_json, user_errors
+from pendular.cli.common import echo_json, user_errors
 
 __all__ = ["register", "run", "sweep", "plot", "bench"]
 
@@ -33,15 +33,20 @@ def _physics_options(fn):
     """Options shared by ``run`` and ``sweep`` (None = keep the config/default value)."""
     opts = [
         click.option("--L", "L", type=int, default=None, help="Beads per side of the cubic lattice [default 20]."),
-        click.option("--mean-volume", type=float, default=None, help="Mean initial bridge volume <V> [R0^3; default 0.02]."),
+        click.option("--mean-volume", type=float, default=None,
+                     help="Mean initial bridge volume <V> of the exponential draw [R0^3; default 0.02]."),
         click.option("--theta-r", type=float, default=None, help="Receding contact angle [deg; default 7]."),
-        click.option("--t-end", type=float, default=None, help="End time [T0; default 1]."),
-        click.option("--integrator", type=str, default=None, help="Registered integrator, e.g. rkc (stabilised, default) or euler (the paper's reference)."),
-        click.option("--rtol", type=float, default=None, help="Integrator relative tolerance."),
-        click.option("--n-times", type=int, default=None, help="Points of the log-spaced output grid."),
-        click.option("--seed", type=int, default=None, help="Random seed of the initial volumes."),
-        click.option("--threads", type=int, default=None, help="Numba threads."),
+        click.option("--t-end", type=float, default=None,
+                     help="End time [T0; default 1]; with --restart a later t_end extends the run."),
+        click.option("--integrator", type=str, default=None,
+                     help="Registered integrator: rkc (stabilised, default) or euler (the paper's reference)."),
+        click.option("--rtol", type=float, default=None, help="Integrator relative tolerance [default 1e-4]."),
+        click.option("--n-times", type=int, default=None, help="Points of the log-spaced output grid [default 60]."),
+        click.option("--seed", type=int, default=None, help="Random seed of the initial volumes [default 1]."),
+        click.option("--threads", type=int, default=None, help="Numba threads [default 2]."),
         click.option("--backend", type=click.Choice(["numba", "numpy"]), default=None, help="Kernel backend."),
+        click.option("--table", type=click.Choice(["default", "fine"]), default=None,
+                     help="Bridge table preset (P within 1e-4 / 1e-6 of the exact solver)."),
         click.option("--progress/--no-progress", default=None, help="Progress bar on stderr."),
     ]
     for o in reversed(opts):
@@ -58,114 +63,106 @@ def _base_config(target: str | None):
 
 
 @click.command("run")
-@click.argument("target", required=False, metavar="CONFIG.toml|setup-b")
+@click.argument("target", required=False, metavar="[CONFIG.toml|setup-b]")
 @_physics_options
 @click.option("--theta-a", type=float, default=None, help="Advancing contact angle [deg; default 32].")
 @click.option("--model", type=click.Choice(["network", "meanfield"]), default=None, help="Transport model.")
-@click.option("--conductance", type=float, default=None, help="Bond conductance C [default 1].")
+@click.option("--conductance", type=float, default=None, help="Film conductance C of every bead [default 1].")
+@click.option("--packing", type=click.Path(dir_okay=False), default=None,
+              help="Run on your own packing: CSV (x, y, z, r columns), LAMMPS/LIGGGHTS dump, or a pendular bed.")
+@click.option("--bed", type=click.Path(dir_okay=False), default=None,
+              help="Run on a bed from `pendular prepare` with its own bridge volumes and films (set-up A).")
+@click.option("--length-unit", type=float, default=None,
+              help="File length per R0 for --packing [default: the largest radius, the paper's R0 = R+].")
+@click.option("--overlap-tolerance", type=float, default=None,
+              help="Overlaps up to this fraction of the smaller radius are contacts [default 0.05].")
+@click.option("--bridge-gap", type=float, default=None,
+              help="Pairs with a surface gap up to this carry a bridge [R0; default 0: contacts only].")
+@click.option("--rupture", type=click.Choice(["exact", "willett"]), default=None,
+              help="Rupture criterion of gap bridges: exact Young-Laplace gap or Willett's S* [default exact].")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Results file (netCDF) [default run.nc].")
-@click.option("--figures", type=click.Path(file_okay=False), default=None, help="Write the standard figures (PNG) to this directory.")
+@click.option("--figures", type=click.Path(file_okay=False), default=None,
+              help="Write the standard figures (PNG) to this directory.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False), default=None, help="Checkpoint file written during the run.")
 @click.option("--checkpoint-every", type=float, default=None, help="Wall-clock seconds between checkpoints [default 300].")
-@click.option("--restart", type=click.Path(dir_okay=False), default=None, help="Continue the run saved in this checkpoint.")
-@click.option("--bed", type=click.Path(dir_okay=False, exists=True), default=None,
-              help="Run on a bed prepared by `pendular prepare` (set-up A) instead of the lattice.")
+@click.option("--restart", type=click.Path(dir_okay=False), default=None,
+              help="Continue the run saved in this checkpoint (a later --t-end extends it).")
 @click.option("--save-state/--no-save-state", default=None, help="Store the final per-bridge state in the results.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary + series) on stdout.")
 @_user_errors
-def run(target, figures, restart, bed, as_json, **options) -> None:
-    """Run the network (or mean-field) model of set-up B.
+def run(target, figures, restart, as_json, **options) -> None:
+    """Run the network (or mean-field) model on a lattice, a packing or a prepared bed.
 
     TARGET is a TOML configuration file or ``setup-b`` (the built-in set-up B
-    defaults); options override it. Prints D_e and tau_e (stderr) and a
-    summary; with --json exactly one JSON object on stdout. Examples:
+    defaults, also used when TARGET is omitted); options override it. Prints D_e
+    and tau_e (stderr) and a summary; with --json exactly one JSON object on
+    stdout. Examples:
 
     \b
       pendular run setup-b --L 20 --theta-r 7 --theta-a 32 --mean-volume 0.02 \\
           --t-end 1 --out run.nc --figures figures
-      pendular run run.toml --json
-      pendular run run.toml --checkpoint run.ckpt.npz --checkpoint-every 600
-      pendular run --restart run.ckpt.npz
+      pendular run --packing dump.liggghts --theta-r 7 --theta-a 32 --t-end 1 --json
       pendular run --bed bed.nc --theta-r 7 --theta-a 32 --t-end 1 --out bedrun.nc
+      pendular run run.toml --checkpoint run.ckpt.npz --checkpoint-every 600
+      pendular run --restart run.ckpt.npz --t-end 10
     """
-    from pendular import setups
-
-    if bed is not None:
-        _run_bed(target, restart, bed, figures, as_json, options)
-        return
+    from pendular import runs
     from pendular.config import check_output_writable, config_from_toml, replace_options
 
-    names = setups.integrator_names()
+    names = runs.integrator_names()
+    if options.get("packing") and options.get("bed"):
+        raise click.BadParameter("give either --packing or --bed, not both", param_hint="--packing")
+    ck = None
     if restart is not None:
         from pendular.io.checkpoint import load_checkpoint
 
-        ck = load_checkpoint(restart)
         if target is not None:
             raise click.BadParameter("give either a CONFIG/setup-b or --restart, not both", param_hint="TARGET")
-        base = config_from_toml(ck.meta["config_toml"], integrators=names, source=str(restart))
+        ck = load_checkpoint(restart)
+        toml = ck.meta.get("config_toml") if isinstance(ck.meta, dict) else None
+        if not isinstance(toml, str):
+            raise click.BadParameter(f"{restart!r} carries no run configuration; it was not written by "
+                                     "`pendular run`", param_hint="--restart")
+        base = config_from_toml(toml, integrators=names, source=str(restart))
     else:
-        ck = None
         base = _base_config(target)
+    if options.get("bed") and options.get("mean_volume") is None:
+        options["distribution"] = "bed"   # set-up A: the bed's own volumes and films
     cfg = replace_options(base, integrators=names, **options)
     check_output_writable(cfg.output.path)
     if cfg.output.checkpoint:
         check_output_writable(cfg.output.checkpoint, "output.checkpoint")
     if figures is not None:
-        Path(figures).mkdir(parents=True, exist_ok=True)
-    ds = setups.run_config(cfg, restart=ck, log=_info)
+        _check_dir(figures, "--figures")
+    res = runs.run_config(cfg, restart=ck, log=_info)
     if figures is not None:
-        from pendular.analysis.plots import plot_standard
-
-        for p in plot_standard([ds], figures):
+        for p in res.plot(figures):
             _info(f"wrote {p}")
-    summary = setups.summary(ds)
+    summary = res.summary()
     if as_json:
         _echo_json(summary)
     else:
         click.echo(_human(summary))
 
 
-def _run_bed(target, restart, bed, figures, as_json, options) -> None:
-    """``pendular run --bed``: the network model on a prepared (set-up A) bed."""
-    from pendular import setups
-    from pendular.setup_a import run_bed_file
+def _check_dir(path: str, hint: str) -> None:
+    """Create an output directory now (before the work), or fail with one line."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from pendular.io.atomic import describe_os_error
 
-    if target is not None or restart is not None:
-        raise click.BadParameter("--bed runs on the prepared bed alone: give no CONFIG/setup-b and no --restart",
-                                 param_hint="--bed")
-    lattice_only = ("L", "mean_volume", "seed", "checkpoint", "checkpoint_every")
-    given = [k for k in lattice_only if options.get(k) is not None]
-    if given:
-        raise click.BadParameter(f"option(s) {', '.join('--' + k.replace('_', '-') for k in given)} "
-                                 "apply to the lattice set-up, not to --bed", param_hint="--bed")
-    keys = {"model": "model", "integrator": "integrator", "rtol": "rtol", "n_times": "n_times",
-            "backend": "backend", "threads": "threads", "save_state": "save_state",
-            "conductance": "conductance"}
-    kw = {dst: options[src] for src, dst in keys.items() if options.get(src) is not None}
-    kw["progress"] = bool(options.get("progress")) if options.get("progress") is not None else True
-    out = options.get("out") or "run.nc"
-    theta_r = 7.0 if options.get("theta_r") is None else options["theta_r"]
-    theta_a = 32.0 if options.get("theta_a") is None else options["theta_a"]
-    t_end = 1.0 if options.get("t_end") is None else options["t_end"]
-    if figures is not None:
-        Path(figures).mkdir(parents=True, exist_ok=True)
-    ds = run_bed_file(bed, out, theta_r_deg=theta_r, theta_a_deg=theta_a, t_end=t_end, **kw)
-    if figures is not None:
-        from pendular.analysis.plots import plot_standard
+        raise click.BadParameter(describe_os_error(exc, path, "creating"), param_hint=hint) from None
+    import os
 
-        for p in plot_standard([ds], figures):
-            _info(f"wrote {p}")
-    summary = setups.summary(ds) | {"out": out}
-    if as_json:
-        _echo_json(summary)
-    else:
-        click.echo(_human(summary))
+    if not os.access(path, os.W_OK):
+        raise click.BadParameter(f"directory {path!r} is not writable", param_hint=hint)
 
 
 def _human(s: dict[str, Any]) -> str:
-    keys = ("model", "integrator", "n_bridges", "t_end", "sigma_v2", "sigma_p2", "volume_drift",
-            "fraction_advancing", "fraction_pinned", "fraction_receding", "D_e", "tau_e",
-            "rhs_evaluations", "wall_s", "bridge_steps_per_s", "out")
+    keys = ("model", "integrator", "n_bridges", "n_bridges_final", "t_end", "sigma_v2", "sigma_p2",
+            "volume_drift", "fraction_advancing", "fraction_pinned", "fraction_receding", "n_ruptured",
+            "D_e", "tau_e", "rhs_evaluations", "wall_s", "bridge_steps_per_s", "R0", "out")
     return "\n".join(f"{k:20s} {s[k]:.6g}" if isinstance(s[k], float) else f"{k:20s} {s[k]}"
                      for k in keys if k in s)
 
@@ -197,12 +194,12 @@ def sweep(config, dtheta, models, out_dir, as_json, **options) -> None:
     all runs and the late-time sigma_v^2 against dtheta (log-log) with a fitted
     power law sigma_v^2 ~ dtheta^a (over dtheta > 0).
     """
-    from pendular import setups
+    from pendular import runs
 
     dths = _parse_list(dtheta, "--dtheta")
     model_list = ["network", "meanfield"] if models == "both" else [models]
     base = _base_config(config)
-    result = setups.run_sweep(base, dths, model_list, out_dir, log=_info, **options)
+    result = runs.run_sweep(base, dths, model_list, out_dir, log=_info, **options)
     if as_json:
         _echo_json(result)
     else:
@@ -244,9 +241,9 @@ def bench(L, repeats, threads, integrator, backend, as_json) -> None:
     One bridge-step = one bridge through a full flux evaluation (hysteresis
     trial with table lookups, bead sums, stage update). Also bytes per bridge.
     """
-    from pendular import setups
+    from pendular import runs
 
-    res = setups.bench(L=L, repeats=repeats, threads=threads, integrator=integrator, backend=backend)
+    res = runs.bench(L=L, repeats=repeats, threads=threads, integrator=integrator, backend=backend)
     if as_json:
         _echo_json(res)
     else:

@@ -14,7 +14,7 @@ import sys
 import click
 
 from pendular import __version__
-from pendular.cli_common import echo_json, user_errors
+from pendular.cli.common import echo_json, user_errors
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -77,7 +77,7 @@ def timescales(R0, gamma, eta, h0, T0, p_sat, n_liquid, n_vapour, diffusivity, w
 
 
 def _register_all() -> None:
-    from pendular import cli_bridge, cli_prepare, cli_run
+    from pendular.cli import bridge as cli_bridge, prepare as cli_prepare, run as cli_run
 
     cli_bridge.register(main)
     cli_run.register(main)

@@ -12,7 +12,7 @@ from dataclasses import asdict
 
 import click
 
-from pendular.cli_common import echo_json, user_errors
+from pendular.cli.common import echo_json, user_errors
 
 __all__ = ["register", "prepare_cmd"]
 

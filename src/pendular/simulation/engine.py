@@ -1,0 +1,484 @@
+"""The engine: one :class:`Simulation` for every bridge network (lattices, prepared beds, packings).
+
+A simulation owns the committed state of the bridges that exist, the liquid
+held as films, the recorder and the output grid. ``run`` integrates the bridge
+volumes with a registered scheme (``pendular.transport.INTEGRATORS``) through the
+output times; bridges that drain to their rupture gap are *events*: they
+rupture with the paper's liquid rule (:mod:`pendular.simulation.events`) and the
+run goes on, on the network of the remaining bridges. Checkpoints hold
+everything needed to continue bit for bit, and a continued run may end later
+than the original one.
+
+Units: lengths R0, volumes R0^3, pressures gamma/R0, time T0, angles radians.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pendular.errors import ConfigError, DomainError, PendularError
+from pendular.simulation.events import AT_RUPTURE, FOLD_RATIO, RUPTURE_CRITERIA, Liquid, rupture_gaps
+from pendular.simulation.grid import OutputGrid
+from pendular.simulation.inputs import ExponentialVolumes, Hysteresis
+from pendular.simulation.recorder import Recorder
+
+__all__ = ["Simulation", "RunFailed", "CHECKPOINT_FORMAT"]
+
+#: Format tag of the engine's checkpoint payload.
+CHECKPOINT_FORMAT = "pendular-simulation-2"
+
+Observer = Callable[[float, Any], None]
+
+
+class RunFailed(PendularError):
+    """A run met NaN/inf or left the bridge table other than by a rupture (message: where, when)."""
+
+
+def _per_bridge(a: np.ndarray, n: int) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    return np.full(n, float(a[0])) if a.size == 1 else a
+
+
+class Simulation:
+    """Liquid transport with contact-line hysteresis on one bridge network.
+
+    network : a :class:`pendular.network.BridgeNetwork` or
+        :class:`pendular.network.CubicLattice` (bridges with their gaps S [R0] and
+        Derjaguin factors xi; per-bead film conductances).
+    hysteresis : :class:`pendular.Hysteresis` (theta_r, theta_a in radians).
+    volumes : :class:`pendular.ExponentialVolumes` (default: <V> = 0.02 R0^3, seed 1)
+        or an array (n_bridges,) of initial volumes [R0^3]. Every bridge starts
+        advancing at theta_a, as in the paper.
+    films : (n_beads,) liquid held by beads without bridges at t = 0 [R0^3] (default 0).
+    model : "network" (dV_i/dt = sum_j C_ij (P_j - P_i)) or "meanfield"
+        (dV_i/dt = C <N_c> (<P> - P_i), C the network's mean film conductance).
+    integrator : a registered scheme ("rkc", the default, or "euler", the paper's).
+    table : a bridge table (:func:`pendular.load_table`; default: the "default" preset).
+    backend : "numba" or "numpy" (the slow, obviously correct reference).
+    rtol, atol : tolerances of the adaptive schemes (atol [R0^3]; None = 1e-3 rtol <V>).
+    rupture : "exact" (the Young-Laplace rupture gap) or "willett" (paper's S*), the
+        criterion for bridges at gaps S > 0; bridges at contact (S = 0) never rupture.
+    beyond : what to do with bridges that start beyond their rupture gap: "rupture"
+        them with the liquid rule before the run, or "error".
+    T0 : the time unit in seconds, for ``time_s`` coordinates in the results (optional).
+    attrs : extra attributes for the results file (the run layer puts the
+        configuration, the seed and the source of the network here).
+
+    Raises DomainError / ConfigError naming the bad value before any work.
+    """
+
+    def __init__(self, network, hysteresis: Hysteresis, *, volumes: ExponentialVolumes | np.ndarray | None = None,
+                 films: np.ndarray | None = None, model: str = "network", integrator: str = "rkc",
+                 table=None, backend: str = "numba", rtol: float = 1e-4, atol: float | None = None,
+                 rupture: str = "exact", beyond: str = "rupture", T0: float | None = None,
+                 attrs: dict[str, Any] | None = None, progress_table: bool = True, _state=None):
+        from pendular.transport import TransportParams, get_integrator
+
+        if not isinstance(hysteresis, Hysteresis):
+            raise ConfigError("hysteresis must be a pendular.Hysteresis(theta_r, theta_a) [rad] "
+                              "(or Hysteresis.from_degrees(...))")
+        if model not in ("network", "meanfield"):
+            raise ConfigError(f"model = {model!r} is not one of network, meanfield")
+        get_integrator(integrator)
+        if rupture not in RUPTURE_CRITERIA:
+            raise ConfigError(f"rupture = {rupture!r} is not one of {', '.join(RUPTURE_CRITERIA)}")
+        if beyond not in ("rupture", "error"):
+            raise ConfigError(f"beyond = {beyond!r} is not one of rupture, error")
+        if T0 is not None and not (math.isfinite(T0) and T0 > 0):
+            raise DomainError(f"T0 = {T0!r} s is outside the allowed range (0, inf) s")
+        if network.n_bridges == 0:
+            raise DomainError("the network has no bridges; nothing to run")
+        from pendular.backends import get_backend
+
+        get_backend(backend)
+        if table is None:
+            from pendular.bridge.tables import get_table
+
+            table = get_table(progress=progress_table)
+        C = np.asarray(getattr(network, "conductance", np.ones(1)), dtype=np.float64)
+        self.network = network
+        self.hysteresis = hysteresis
+        self.table = table
+        self.model, self.integrator, self.backend = model, integrator, backend
+        self.rupture, self.beyond, self.T0 = rupture, beyond, T0
+        self.attrs: dict[str, Any] = dict(attrs or {})
+        self.params = TransportParams(theta_r=hysteresis.theta_r, theta_a=hysteresis.theta_a,
+                                      C_meanfield=float(C.mean()), rtol=rtol, atol=atol)
+        n = network.n_bridges
+        self._uniform = np.asarray(network.S).size == 1 and float(network.S[0]) == 0.0 \
+            and np.asarray(network.xi).size == 1
+        self.S = _per_bridge(network.S, n)
+        self.xi = _per_bridge(network.xi, n)
+        self.liquid = Liquid(*self._ends(), network.n_beads, films)
+        self.n_redrawn = 0
+        self.volume_source = "given"
+        V0 = self._initial_volumes(volumes) if _state is None else np.array(_state.V, dtype=np.float64)
+        self.n_ruptured_beyond = self._rupture_beyond(V0) if _state is None else 0
+        self.n_ruptured_run = 0
+        self._net = self._live_network()
+        ids = self.liquid.ids
+        from pendular.transport import initial_state
+
+        self.state = (initial_state(self._net, table, self.params, volumes=V0[ids], backend=backend)
+                      if _state is None else _state)
+        self.V0 = V0.copy()           # volumes at t = 0 after the rupture of bridges beyond their gap
+        self.total0 = float(self.state.V.sum()) + self.liquid.film_total()
+        self.recorder: Recorder | None = None
+        self.grid: np.ndarray | None = None
+        self.atol = atol
+        self._bridge_rhs = 0.0        # sum over segments of live bridges x flux evaluations
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def from_bed(cls, bed, hysteresis: Hysteresis, **kw) -> "Simulation":
+        """A run on a prepared bed (set-up A): its bridges, agitation volumes and films."""
+        kw.setdefault("volumes", bed.V)
+        kw.setdefault("films", bed.film)
+        conductance = kw.pop("conductance", 1.0)
+        return cls(bed.to_network(conductance=conductance), hysteresis, **kw)
+
+    @classmethod
+    def from_state(cls, network, state, params, *, table, model: str = "network", integrator: str = "rkc",
+                   backend: str = "numba", films=None, **kw) -> "Simulation":
+        """A simulation that starts from a given state and exact TransportParams (engine-level use).
+
+        ``state`` : a :class:`pendular.transport.TransportState` of every bridge of ``network``;
+        ``params`` : :class:`pendular.transport.TransportParams` (kept as they are, numerics included).
+        """
+        from pendular.transport import TransportState
+
+        if not isinstance(state, TransportState):
+            raise ConfigError("state must be a TransportState (see pendular.transport.initial_state)")
+        if state.n_bridges != network.n_bridges:
+            raise DomainError(f"state has {state.n_bridges} bridges; the network has {network.n_bridges}")
+        hyst = Hysteresis(params.theta_r, params.theta_a)
+        sim = cls(network, hyst, volumes=state.V, films=films, model=model, integrator=integrator, table=table,
+                  backend=backend, rtol=params.rtol, atol=params.atol, _state=state, **kw)
+        sim.params = params
+        return sim
+
+    @classmethod
+    def from_config(cls, cfg, **kw) -> "Simulation":
+        """The simulation a :class:`pendular.RunConfig` describes (see :mod:`pendular.runs`)."""
+        from pendular.runs import simulation_from_config
+
+        return simulation_from_config(cfg, **kw)
+
+    @classmethod
+    def restart(cls, path: str | Path, **kw) -> "Simulation":
+        """A simulation continued from a checkpoint written by ``run(checkpoint=...)`` with a config."""
+        from pendular.runs import simulation_from_checkpoint
+
+        return simulation_from_checkpoint(path, **kw)
+
+    def _ends(self) -> tuple[np.ndarray, np.ndarray]:
+        net = self.network
+        if hasattr(net, "explicit") and getattr(net, "lattice_L", 0):
+            e = net.explicit()
+            return e.bead_a, e.bead_b
+        return net.bead_a, net.bead_b
+
+    def _initial_volumes(self, volumes) -> np.ndarray:
+        n = self.network.n_bridges
+        vmax = math.exp(self.table.x_max)
+        if volumes is None:
+            volumes = ExponentialVolumes()
+        if isinstance(volumes, ExponentialVolumes):
+            V, self.n_redrawn = volumes.draw(n, vmax * self.xi ** 3)
+            self.volume_source = "exponential"
+            self.attrs.setdefault("seed", int(volumes.seed))
+            self.attrs.setdefault("mean_volume_drawn", float(volumes.mean))
+            return V
+        V = np.array(volumes, dtype=np.float64).ravel()
+        if V.size != n:
+            raise DomainError(f"volumes has {V.size} entries; the network has {n} bridges")
+        bad = ~(np.isfinite(V) & (V > 0)) | (V / self.xi ** 3 > vmax)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise DomainError(f"volumes[{i}] = {V[i]!r} R0^3 is outside the allowed range "
+                              f"(0, {vmax * self.xi[i] ** 3:g}] R0^3 (the table's V_max xi^3)")
+        return V
+
+    def _rupture_beyond(self, V: np.ndarray) -> int:
+        """Rupture (or refuse) the bridges that start beyond their rupture gap; returns how many."""
+        if self._uniform:
+            return 0
+        n_rupt = 0
+        theta = self.hysteresis.theta_a
+        for _ in range(1000):
+            ids = self.liquid.ids
+            gap = ids[self.S[ids] > 0]
+            if gap.size == 0:
+                return n_rupt
+            s_star = rupture_gaps(self.table, V[gap], self.xi[gap], theta, self.rupture)
+            bad = gap[self.S[gap] > s_star]
+            if bad.size == 0:
+                return n_rupt
+            if self.beyond == "error":
+                k = int(bad[0])
+                raise DomainError(f"{bad.size} bridges start beyond their rupture gap at theta_a (bridge {k}: "
+                                  f"V = {V[k]:.4g} R0^3, S = {self.S[k]:.4g} R0); allowed: S <= S*(V); "
+                                  f"use beyond='rupture' to rupture them conserving liquid")
+            self.liquid.rupture(bad, V)   # receiving liquid only raises S*; repeat until none is beyond
+            n_rupt += int(bad.size)
+        raise DomainError("the rupture of bridges beyond their gap did not settle in 1000 rounds")
+
+    def _live_network(self):
+        """The network of the existing bridges (the original object while none has ruptured)."""
+        if self.liquid.alive.all():
+            return self.network
+        from pendular.network.core import make_network
+
+        ids = self.liquid.ids
+        a, b = self.liquid.bead_a[ids], self.liquid.bead_b[ids]
+        C = getattr(self.network, "conductance", 1.0)
+        net = make_network(a, b, self.network.n_beads, S=self.S[ids], xi=self.xi[ids], conductance=C,
+                           box=getattr(self.network, "box", (0, 0, 0)),
+                           periodic=getattr(self.network, "periodic", (False, False, False)))
+        if not (np.array_equal(net.bead_a, a) and np.array_equal(net.bead_b, b)):
+            raise DomainError("the bridges are not sorted by their first bead; the network would reorder them")
+        return net
+
+    # ------------------------------------------------------------------ checkpoints
+    def payload(self) -> dict[str, Any]:
+        """Everything needed to continue this simulation bit for bit (plain arrays and scalars)."""
+        if self.recorder is None or self.grid is None:
+            raise ConfigError("nothing to checkpoint before the first run")
+        return {"format": CHECKPOINT_FORMAT, "state": self.state.to_dict(), "liquid": self.liquid.to_dict(),
+                "recorder": self.recorder.to_dict(), "grid": self.grid.copy(), "t_end": float(self.grid[-1]),
+                "atol": self.atol, "integrator": self.integrator, "model": self.model,
+                "n_ruptured_run": int(self.n_ruptured_run), "n_ruptured_beyond": int(self.n_ruptured_beyond),
+                "V0": self.V0.copy(), "total0": self.total0, "bridge_rhs": float(self._bridge_rhs)}
+
+    def resume(self, payload: dict[str, Any]) -> None:
+        """Continue from ``payload`` (from :meth:`payload` or a checkpoint file's data)."""
+        from pendular.transport import TransportState
+
+        if payload.get("format") != CHECKPOINT_FORMAT:
+            raise ConfigError(f"checkpoint payload has format {payload.get('format')!r}; "
+                              f"this version reads {CHECKPOINT_FORMAT!r}")
+        for key, val in (("integrator", self.integrator), ("model", self.model)):
+            if payload.get(key) != val:
+                raise ConfigError(f"checkpoint has {key} = {payload.get(key)!r}, not {val!r}")
+        self.liquid.restore(payload["liquid"])
+        st = TransportState.from_dict(payload["state"])
+        if st.n_bridges != int(self.liquid.alive.sum()):
+            raise ConfigError(f"checkpoint state has {st.n_bridges} bridges; its bridge list has "
+                              f"{int(self.liquid.alive.sum())}")
+        self.state = st
+        self.recorder = Recorder.from_dict(payload["recorder"])
+        self.grid = np.asarray(payload["grid"], dtype=np.float64)
+        self.atol = payload["atol"]
+        self.n_ruptured_run = int(payload["n_ruptured_run"])
+        self.n_ruptured_beyond = int(payload["n_ruptured_beyond"])
+        self.V0 = np.asarray(payload["V0"], dtype=np.float64)
+        self.total0 = float(payload["total0"])
+        self._bridge_rhs = float(payload.get("bridge_rhs", 0.0))
+        self._net = self._live_network()
+
+    # ------------------------------------------------------------------ the run
+    def run(self, t_end: float | None = None, *, output: OutputGrid | Sequence[float] | None = None,
+            pdf_times: Sequence[float] | None = None, observers: Sequence[Observer] = (),
+            checkpoint: str | Path | None = None, checkpoint_every: float | None = 300.0,
+            checkpoint_cb: Callable[[dict], None] | None = None, checkpoint_meta: dict | None = None,
+            progress: bool = True, threads: int | None = None, save_state: bool = False):
+        """Integrate to ``t_end`` [T0], recording on the output grid; returns :class:`Results`.
+
+        output : an :class:`OutputGrid` (default ``OutputGrid()``), or explicit output times
+            [T0] (the current time is recorded first, t_end last). Ignored when continuing a
+            run (its grid is kept; a later ``t_end`` extends it at the same log spacing).
+        pdf_times : with explicit times only: times of the volume PDFs (default: the start
+            and 4 log-spaced grid times).
+        observers : callables ``f(t, state)`` called at every output time (state: the
+            :class:`pendular.transport.TransportState` of the existing bridges).
+        checkpoint : a file written every ``checkpoint_every`` wall seconds (at step
+            boundaries), on failure (the last good state) and at the end;
+            ``checkpoint_cb(payload)`` is called instead of/in addition to it.
+        threads : numba threads (default: all, but 1 below 50 000 bridges).
+        save_state : store the final per-bridge state in the results.
+        Raises :class:`RunFailed`-free IntegrationError on NaN/inf or a bridge leaving the
+        table other than by rupture (``.state``: the last good state).
+        """
+        from pendular.io.checkpoint import save_checkpoint
+        from pendular.transport import IntegrationError, TransportProblem, get_integrator
+
+        st = self.state
+        if self.grid is None:
+            if t_end is None:
+                raise ConfigError("run() needs t_end [T0]")
+            self.grid, pdf = self._first_grid(float(t_end), output, pdf_times)
+            go = OutputGrid() if not isinstance(output, OutputGrid) else output
+            ids0 = self.liquid.ids
+            self.recorder = Recorder(self.V0[ids0], ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins)
+        elif t_end is not None and t_end > self.grid[-1]:
+            self.grid = OutputGrid.extend(self.grid, float(t_end))
+            self.recorder.pdf_times = np.append(self.recorder.pdf_times, float(t_end))   # a PDF at the new end
+        elif t_end is not None and not t_end >= st.t:
+            raise DomainError(f"t_end = {t_end!r} T0 is outside the allowed range [{st.t:g}, inf) T0 "
+                              f"(the run is at t = {st.t:g})")
+        grid, rec = self.grid, self.recorder
+        if self.atol is None:
+            self.atol = 1e-3 * self.params.rtol * float(np.mean(st.V))
+        ck_meta = dict(checkpoint_meta or {})
+
+        def save(payload: dict) -> None:
+            if checkpoint is not None:
+                save_checkpoint(checkpoint, payload, ck_meta)
+            if checkpoint_cb is not None:
+                checkpoint_cb(payload)
+
+        Scheme = get_integrator(self.integrator)
+        pb = TransportProblem(self._net, self.table, self.params, model=self.model, backend=self.backend,
+                              atol=self.atol)
+        scheme = Scheme(pb)
+        pb.adopt(st)
+        if rec.n_recorded == 0:
+            self._record(st, observers)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=int(grid.size), initial=rec.n_recorded, desc="pendular", unit="out", leave=False)
+        import numba
+
+        threads_before = numba.get_num_threads()
+        if threads is None:
+            threads = 1 if self.network.n_bridges < 50_000 else threads_before
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        n_rhs0, rhs_seg0, brhs0 = st.n_rhs, st.n_rhs, self._bridge_rhs
+        w0 = time.perf_counter()
+        last_ck = w0
+        try:
+            while rec.n_recorded < grid.size:
+                t_out = float(grid[rec.n_recorded])
+                while st.t < t_out:
+                    try:
+                        scheme.step(st, t_out)
+                    except IntegrationError as exc:
+                        good = self._rupture_at_failure(exc, st)
+                        if good is None:
+                            raise
+                        self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
+                        self._net = self._live_network()
+                        self.state = st = good
+                        rhs_seg0 = st.n_rhs
+                        pb = TransportProblem(self._net, self.table, self.params, model=self.model,
+                                              backend=self.backend, atol=self.atol)
+                        scheme = Scheme(pb)
+                        pb.adopt(st)
+                        continue
+                    if checkpoint_every is not None and (checkpoint is not None or checkpoint_cb is not None):
+                        now = time.perf_counter()
+                        if now - last_ck >= checkpoint_every:
+                            save(self.payload())
+                            last_ck = now
+                self._record(st, observers)
+                if bar is not None:
+                    wall = time.perf_counter() - w0
+                    rate = self._net.n_bridges * (st.n_rhs - n_rhs0) / max(wall, 1e-9)
+                    bar.set_postfix_str(f"t={st.t:.3g} h={st.h:.2g} {rate:.3g} br-rhs/s")
+                    bar.update(1)
+        except IntegrationError as exc:
+            exc.state = st
+            if checkpoint is not None or checkpoint_cb is not None:
+                save(self.payload())
+            raise
+        finally:
+            numba.set_num_threads(threads_before)
+            if bar is not None:
+                bar.close()
+        wall = time.perf_counter() - w0
+        self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
+        stats = self._stats(wall, st.n_rhs - n_rhs0, self._bridge_rhs - brhs0)
+        if checkpoint is not None or checkpoint_cb is not None:
+            save(self.payload())
+        from pendular.simulation.results import Results
+
+        return Results.build(self, stats, save_state=save_state)
+
+    def _first_grid(self, t_end: float, output, pdf_times) -> tuple[np.ndarray, np.ndarray]:
+        t0 = float(self.state.t)
+        if output is None or isinstance(output, OutputGrid):
+            go = output or OutputGrid()
+            grid = go.times(t_end, t0)
+            return grid, go.pdf_grid(grid)
+        g = np.asarray(output, dtype=np.float64)
+        if g.ndim != 1 or g.size == 0 or np.any(np.diff(g) <= 0) or not np.all(np.isfinite(g)):
+            raise DomainError("output times must be a non-empty, strictly increasing, finite 1-d array")
+        if g[-1] > t_end * (1 + 1e-12) or g[0] < 0:
+            raise DomainError(f"output times must lie in [0, t_end = {t_end:g}] T0")
+        if not t_end > t0:
+            raise DomainError(f"t_end = {t_end!r} T0 is outside the allowed range ({t0:g}, inf) T0")
+        grid = np.concatenate([[t0], g[g > t0]])
+        if grid[-1] < t_end * (1 - 1e-12):
+            grid = np.append(grid, t_end)
+        grid[-1] = max(grid[-1], t_end) if grid.size > 1 else t_end
+        if pdf_times is None:
+            sel = np.unique(np.round(np.geomspace(1, grid.size - 1, min(5, grid.size - 1))).astype(int))
+            pdf = np.concatenate([[t0], grid[sel]])
+        else:
+            pdf = np.asarray(sorted(pdf_times), dtype=np.float64)
+        return grid, pdf
+
+    def _record(self, st, observers: Sequence[Observer]) -> None:
+        self.recorder.record(st, self.liquid.ids, self.liquid.film_total())
+        for f in observers:
+            f(st.t, st)
+
+    def _rupture_at_failure(self, exc, st):
+        """The state after rupturing the bridge(s) that stopped the integrator, or None if none did."""
+        from pendular.hysteresis import trial_state
+        from pendular.transport import TransportState
+
+        if self._uniform:
+            return None
+        ids = self.liquid.ids
+        gapped = self.S[ids] > 0
+        if not gapped.any():
+            return None
+        ratio = np.zeros(ids.size)
+        ratio[gapped] = self.S[ids][gapped] / rupture_gaps(self.table, st.V[gapped], self.xi[ids][gapped],
+                                                           st.theta[gapped], "exact")
+        q = int(exc.index) if exc.index is not None and exc.index >= 0 else int(np.argmax(ratio))
+        if not ratio[q] >= AT_RUPTURE:
+            return None
+        local = [q] + [int(k) for k in np.flatnonzero(ratio >= FOLD_RATIO) if k != q]
+        V = np.zeros(self.liquid.alive.size)
+        V[ids] = st.V
+        got = self.liquid.rupture(ids[local], V)
+        self.n_ruptured_run += len(local)
+        keep = self.liquid.alive[ids]
+        new_ids = ids[keep]
+        pos = np.searchsorted(ids, new_ids)
+        beta, theta, mode, P = st.beta[pos], st.theta[pos], st.mode[pos], st.P[pos]
+        Vn = V[new_ids]
+        p = self.params
+        where = np.searchsorted(new_ids, got)
+        for r, k in zip(got, where):   # receivers' contact lines answer the jump in V (return mapping)
+            m, b, th, pr, status = trial_state(self.table, Vn[k], self.S[r], self.xi[r], beta[k], theta[k],
+                                               p.theta_r, p.theta_a)
+            if status != 0:
+                raise RunFailed(f"bridge {int(r)} receiving liquid from a rupture left the bridge table "
+                                f"(V = {Vn[k]:.4g} R0^3, status {status})")
+            mode[k], beta[k], theta[k], P[k] = m, b, th, pr
+        return TransportState(Vn, beta.copy(), theta.copy(), mode.copy(), P.copy(), t=st.t, h=0.0,
+                              n_steps=st.n_steps, n_rejected=st.n_rejected, n_rhs=st.n_rhs,
+                              n_trials=st.n_trials)
+
+    def _stats(self, wall: float, n_rhs_run: int, bridge_rhs_run: float) -> dict[str, Any]:
+        st = self.state
+        return {"n_bridges": int(self.network.n_bridges), "n_bridges_final": int(st.n_bridges),
+                "t_end": float(st.t), "integrator": self.integrator, "model": self.model,
+                "backend": self.backend, "rhs_evaluations": int(st.n_rhs),
+                "rhs_evaluations_run": int(n_rhs_run), "trial_evaluations": int(st.n_trials),
+                "n_steps": int(st.n_steps), "n_rejected": int(st.n_rejected), "wall_s": wall,
+                "bridge_steps_per_s": bridge_rhs_run / wall if wall > 0 else 0.0,
+                "volume_drift": float(self.recorder.rows[-1]["volume_drift"]),
+                "n_ruptured_beyond": int(self.n_ruptured_beyond), "n_ruptured_run": int(self.n_ruptured_run),
+                "film_volume": self.liquid.film_total(), "n_volumes_redrawn": int(self.n_redrawn)}

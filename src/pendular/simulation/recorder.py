@@ -1,0 +1,116 @@
+"""The one recorder: observables of a run on its output grid, over the bridges it started with.
+
+Bridges may rupture during a run. Scalar series, PDFs and <theta>(V) are over
+the bridges that exist at the output time; the binned relaxation <V>(t) of each
+initial-volume class counts a ruptured bridge with V = 0 (its liquid went to its
+neighbours or to films), so the classes keep their members. ``volume_drift``
+includes the liquid held as films by beads without bridges. The recorder is
+plain data (``to_dict`` / ``from_dict``) so checkpoints carry it exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pendular.analysis import observables as ob
+
+__all__ = ["Recorder", "SERIES"]
+
+#: Scalar series of every run: the observables' SCALARS plus the bridge count and the films.
+SERIES = tuple(ob.SCALARS) + ("n_alive", "film_V")
+
+
+class Recorder:
+    """Accumulates the observables of one run (see the module docstring).
+
+    V0 : (n0,) volumes of the bridges that exist at t = 0 [R0^3]; ids0 : (n0,) their indices
+    among the network's bridges (ascending); total0 : all liquid at t = 0 (bridges + films) [R0^3];
+    pdf_times : times [T0] at which PDFs are taken; n_volume_bins, n_initial_bins as in
+    :class:`pendular.simulation.OutputGrid`.
+    """
+
+    def __init__(self, V0: np.ndarray, ids0: np.ndarray, total0: float, pdf_times, n_volume_bins: int,
+                 n_initial_bins: int):
+        V0 = np.asarray(V0, dtype=np.float64)
+        self.n0 = int(V0.size)
+        self.ids0 = np.asarray(ids0, dtype=np.int64)
+        self.total0 = float(total0)
+        self.pdf_times = np.asarray(sorted(pdf_times), dtype=np.float64)
+        self.pdf_edges = np.geomspace(float(V0.min()) * 0.5, float(V0.max()) * 2.0, int(n_volume_bins) + 1)
+        self.init_edges, self.label = ob.initial_volume_bins(V0, int(n_initial_bins))
+        self.t: list[float] = []
+        self.rows: list[dict] = []
+        self.binned: list[np.ndarray] = []
+        self.pdf_t: list[float] = []
+        self.pdf: list[np.ndarray] = []
+        self.theta_mean: list[np.ndarray] = []
+        self.theta_count: list[np.ndarray] = []
+
+    @property
+    def n_recorded(self) -> int:
+        """Output times recorded so far (the next grid index to record)."""
+        return len(self.t)
+
+    def record(self, st, ids: np.ndarray, film_total: float) -> None:
+        """Record the state ``st`` of the live bridges ``ids`` (indices into the original bridges)."""
+        row = ob.summary(st.V, st.P, st.theta, st.mode, None)
+        row["volume_drift"] = (row["total_V"] + film_total - self.total0) / self.total0
+        row["n_alive"] = float(st.V.size)
+        row["film_V"] = float(film_total)
+        self.t.append(float(st.t))
+        self.rows.append(row)
+        if st.V.size == self.n0:
+            Vfull = st.V
+        else:
+            Vfull = np.zeros(self.n0)
+            Vfull[np.searchsorted(self.ids0, ids)] = st.V
+        self.binned.append(ob.binned_mean_volume(Vfull, self.label, self.init_edges.size - 1)[0])
+        while (self.pdf_times.size > len(self.pdf_t)
+               and self.pdf_times[len(self.pdf_t)] <= st.t * (1 + 1e-12) + 1e-300):
+            self.pdf_t.append(float(st.t))
+            self.pdf.append(ob.volume_pdf(st.V, self.pdf_edges))
+            m, c = ob.theta_vs_volume(st.V, st.theta, self.pdf_edges)
+            self.theta_mean.append(m)
+            self.theta_count.append(c)
+
+    # ---- checkpoints ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain data (arrays copied) for a checkpoint."""
+        d = {}
+        for k, v in self.__dict__.items():
+            if isinstance(v, np.ndarray):
+                d[k] = v.copy()
+            elif isinstance(v, list):
+                d[k] = [x.copy() if isinstance(x, np.ndarray) else (dict(x) if isinstance(x, dict) else x)
+                        for x in v]
+            else:
+                d[k] = v
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Recorder":
+        r = cls.__new__(cls)
+        r.__dict__.update(d)
+        for k in ("t", "rows", "binned", "pdf_t", "pdf", "theta_mean", "theta_count"):
+            r.__dict__[k] = list(d[k])
+        r.n0, r.total0 = int(d["n0"]), float(d["total0"])
+        return r
+
+    # ---- output -----------------------------------------------------------------------
+    def data(self) -> dict[str, np.ndarray]:
+        """Named arrays in the results schema (:data:`pendular.io.results.VARIABLES`)."""
+        nb, ni = self.pdf_edges.size - 1, self.init_edges.size - 1
+
+        def stack(x, w):
+            return np.array(x) if x else np.zeros((0, w))
+
+        out: dict[str, np.ndarray] = {k: np.array([r[k] for r in self.rows]) for k in SERIES}
+        e = self.pdf_edges
+        out.update({
+            "time": np.array(self.t), "pdf_time": np.array(self.pdf_t), "volume_edge": e,
+            "volume": np.sqrt(e[1:] * e[:-1]), "volume_pdf": stack(self.pdf, nb),
+            "theta_vs_V": stack(self.theta_mean, nb), "theta_count": stack(self.theta_count, nb),
+            "binned_mean_V": stack(self.binned, ni), "initial_bin_lo": self.init_edges[:-1],
+            "initial_bin_hi": self.init_edges[1:],
+            "initial_bin_count": np.bincount(self.label, minlength=ni)})
+        return out
