@@ -66,6 +66,8 @@ def test_liquid_conserved_over_prepare_and_run(bed, runs):
         tot = ds["total_V"].values + ds["film_V"].values
         assert np.abs(tot - total).max() < 1e-12 * total
         assert np.abs(ds["volume_drift"].values).max() < 1e-12
+    # bridges drained to their rupture gap during the runs: the engine's rupture events were exercised
+    assert sum(ds.attrs["n_ruptured_run"] for ds in runs.values()) > 0
 
 
 def test_bridges_inside_exact_domain(bed, runs, table):
