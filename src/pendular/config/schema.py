@@ -31,7 +31,7 @@ from pydantic_core import PydanticCustomError
 __all__ = [
     "DEFAULT_INTEGRATORS", "SECTIONS", "NetworkConfig", "LiquidConfig", "HysteresisConfig", "TransportConfig",
     "TableConfig", "IntegratorConfig", "EventsConfig", "OutputConfig", "RuntimeConfig", "PrepareSection",
-    "AgitationOverride", "SweepConfig", "RunConfig", "MAX_PATH", "MAX_NAME",
+    "AgitationOverride", "SweepConfig", "RunConfig", "MAX_PATH", "MAX_NAME", "L_MAX",
 ]
 
 #: Integrator names accepted when the caller passes no registry (``integrators=None``).
@@ -42,6 +42,8 @@ MAX_PATH = 4096
 MAX_NAME = 255
 
 _SEED_MAX = 2 ** 63 - 1
+#: Largest lattice side: the network indexes bridges with int32, so 3 L^3 <= 2^31 - 1.
+L_MAX = 894
 _G_SI = 9.81  # m/s^2, as pendular.particles.dynamics.G_SI
 
 
@@ -121,7 +123,8 @@ class NetworkConfig(Section):
     source: Literal["lattice", "packing", "bed", "prepare"] = txt(
         "lattice", doc="where the network comes from: lattice (set-up B), packing file, prepared bed file, "
                        "or prepare (set-up A: prepare the bed from [prepare])")
-    L: int = num(20, lo=3, hi=1000, doc="lattice beads per side (3 L^3 bridges); source = lattice only")
+    L: int = num(20, lo=3, hi=L_MAX, doc="lattice beads per side (3 L^3 bridges, int32-indexed: L <= 894); "
+                                        "source = lattice only")
     path: str = txt("", doc="packing file (source = packing) or prepared-bed file (source = bed); "
                             "for source = prepare the bed file written and reused ('' = none)")
     format: Literal["auto", "csv", "lammps", "bed"] = txt("auto", doc="packing file format (auto: from the "
@@ -290,15 +293,19 @@ class RuntimeConfig(Section):
 def _wall_step_problem(amplitude_m: float, gamma: float, frequency_hz: float, R_plus_m: float,
                        steps_per_cycle: int, cycles: int, where: str = "prepare") -> str | None:
     """PrepareConfig's CD check: the wall may move at most 0.1 R+ per step (None if fine)."""
+    if cycles <= 0:
+        return None
     if amplitude_m > 0:
         amp = amplitude_m / R_plus_m
     else:
-        amp = gamma * _G_SI / (2 * math.pi * frequency_hz) ** 2 / R_plus_m
+        om2 = (2 * math.pi * frequency_hz) ** 2
+        amp = gamma * _G_SI / om2 / R_plus_m if om2 > 0 else (math.inf if gamma > 0 else 0.0)
     step_move = 2 * math.pi * amp / steps_per_cycle
-    if cycles > 0 and step_move > 0.1:
-        need = math.ceil(2 * math.pi * amp / 0.1)
+    if step_move > 0.1:
+        fix = (f"use steps_per_cycle >= {math.ceil(2 * math.pi * amp / 0.1)}" if amp < 1e15
+               else "raise frequency_hz or lower gamma")
         return (f"{where}.steps_per_cycle = {steps_per_cycle} lets the wall move {step_move:.3g} R+ per step "
-                f"(allowed <= 0.1 R+); use steps_per_cycle >= {need}")
+                f"(allowed <= 0.1 R+); {fix}")
     return None
 
 
