@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from pendular.analysis import setup_a as an
-from pendular.errors import ConfigError
+from pendular.config import load_experiment
 from pendular.particles.prepare import PrepareConfig
 from pendular.setup_a import prepared_bed
 
@@ -27,13 +26,9 @@ HERE = Path(__file__).resolve().parent
 
 
 def configs(path: Path, **override) -> list[PrepareConfig]:
-    data = tomllib.loads(path.read_text())
-    extra = set(data) - {"prepare", "agitation"}
-    if extra:
-        raise ConfigError(f"unknown section(s) {sorted(extra)} in {str(path)!r}; allowed: prepare, agitation")
-    base = dict(data.get("prepare", {}))
-    base.update({k: v for k, v in override.items() if v is not None})
-    return [PrepareConfig.from_dict({**base, **ag}) for ag in data.get("agitation", [{}])]
+    """One PrepareConfig per [[sweep.agitation]] of the config ([prepare] with overrides; None = keep)."""
+    exp = load_experiment(path, prepare=override)
+    return [p.to_prepare_config() for p in exp.agitations()]
 
 
 def describe(bed) -> dict:

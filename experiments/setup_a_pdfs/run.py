@@ -14,7 +14,8 @@ from pathlib import Path
 from pendular.analysis import setup_a as an
 from pendular.io.packings import read_prepared
 from pendular.io.results import write_results
-from pendular.setup_a import load_experiment, prepared_bed, run_bed
+from pendular.config import load_experiment
+from pendular.setup_a import prepared_bed, run_bed
 
 HERE = Path(__file__).resolve().parent
 
@@ -30,8 +31,12 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cfg, run = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles},
-                               run={"t_end": args.t_end})
+    exp = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles},
+                          integrator={"t_end": args.t_end})
+    cfg = exp.prepare.to_prepare_config()
+    run = {"theta_r_deg": exp.hysteresis.theta_r_deg, "dtheta_deg": exp.sweep.dtheta_deg, "models": exp.sweep.models,
+           "t_end": exp.integrator.t_end, "rtol": exp.integrator.rtol, "T0_s": exp.output.T0_s,
+           "n_times": exp.output.n_times}
     # a given bed file is used as it is; otherwise results/bed.nc is reused only if made with this config
     bed = (read_prepared(args.bed) if args.bed
            else prepared_bed(cfg, out / "bed.nc", progress=not args.no_progress))

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from pendular.analysis import setup_a as an
 from pendular.io.results import write_results
-from pendular.setup_a import load_experiment, prepared_bed, run_bed
+from pendular.config import load_experiment
+from pendular.setup_a import prepared_bed, run_bed
 
 HERE = Path(__file__).resolve().parent
 
@@ -31,12 +32,14 @@ def main(argv: list[str] | None = None) -> dict:
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rp = [float(x) for x in args.r_pol.split(",")] if args.r_pol else None
-    _, run = load_experiment(HERE / "config.toml", run={"t_end": args.t_end, "r_pol": rp})
+    exp = load_experiment(HERE / "config.toml", integrator={"t_end": args.t_end}, sweep={"r_pol": rp})
+    run = {"theta_r_deg": exp.hysteresis.theta_r_deg, "r_pol": exp.sweep.r_pol, "t_end": exp.integrator.t_end,
+           "rtol": exp.integrator.rtol, "T0_s": exp.output.T0_s, "n_times": exp.output.n_times}
     runs = {}
     result: dict = {"runs": []}
     for r in run["r_pol"]:
-        cfg, _ = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles,
-                                                                "r_pol": r})
+        cfg = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles,
+                                                             "r_pol": r}).prepare.to_prepare_config()
         bed = prepared_bed(cfg, out / f"bed_rpol{r:g}.nc", progress=not args.no_progress)
         th = math.radians(run["theta_r_deg"])
         ds = run_bed(bed, theta_r=th, theta_a=th, t_end=run["t_end"], model="network", T0=run["T0_s"],
