@@ -106,7 +106,7 @@ progress = false
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--L", "0"], ["network.L", "0", "[3, 2000]"]),
+    (["--L", "0"], ["network.L", "0", "[3, 894]"]),
     (["--mean-volume", "-1"], ["liquid.mean_volume", "-1"]),
     (["--theta-r", "30", "--theta-a", "10"], ["theta_a_deg", "theta_r_deg"]),
     (["--integrator", "nope"], ["integrator.name", "'nope'", "registered"]),
