@@ -554,7 +554,10 @@ def test_too_long_paths_are_errors(key):
     assert key in msg and "too long" in msg and len(msg) < 300
     msg = _error(_data(key, "dir/" + "b" * 300 + ".nc"))
     assert key in msg and "too long" in msg
+    msg = _error(_data(key, "d/" * 2500 + "x.nc"))  # short components, 5004 characters in all
+    assert key in msg and "too long" in msg and "5004" in msg
     assert config_from_dict(_data(key, "d/" * 100 + "c" * 255))
+    assert config_from_dict(_data(key, "d/" * 2046 + "abcd"))  # 4096 characters
 
 
 def test_empty_output_path_is_an_error():
