@@ -394,6 +394,9 @@ def test_list_item_ranges():
     assert "sweep.dtheta_deg[0] = -1.0" in _error({"sweep": {"dtheta_deg": [-1.0]}})
     assert "sweep.models[1] = 'nw'" in _error({"sweep": {"models": ["network", "nw"]}})
     assert "sweep.agitation[0].gamma = 101.0" in _error({"sweep": {"agitation": [{"gamma": 101.0}]}})
+    assert "sweep.agitation[0].gamma = '1.5'" in _error({"sweep": {"agitation": [{"gamma": "1.5"}]}})
+    assert "sweep.agitation[1].cycles = 5.0" in _error({"sweep": {"agitation": [{}, {"cycles": 5.0}]}})
+    assert "sweep.r_pol[0] = true" in _error({"sweep": {"r_pol": [True]}})
 
 
 def test_lattice_size_limit_keeps_bridges_below_2_to_31():

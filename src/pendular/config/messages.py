@@ -160,7 +160,7 @@ def error_line(err: dict[str, Any], root: type[BaseModel]) -> str:
         elif isinstance(val, bool) and typ in ("float_type", "int_type"):
             words = words.split(" (")[0] + " (true/false is not a number)"
         if typ in ("float_type", "int_type", "finite_number") and extra.get("lo") is not None:
-            words += f" in {range_text(extra)}"
+            words += f"; allowed: {range_text(extra)}"
         return f"{key} = {value_text(val)} {words}"
     if typ == "recursion_loop":
         return f"{key}: the value is nested too deeply"
