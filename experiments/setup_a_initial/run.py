@@ -1,7 +1,7 @@
 """Set-up A: post-shaking volume distribution and its exponential fit, for several agitations.
 
 Usage: python run.py [--n-beads 400] [--cycles N] [--only K] [--out-dir results]
-For each [[agitation]] of config.toml prepares the bed (bed_<k>.nc, reused if made with
+For each [[sweep.agitation]] of config.toml prepares the bed (bed_<k>.nc, reused if made with
 the same config), fits pdf ~ exp(-V/<V>) by maximum likelihood and reports the fit
 quality (KS distance, MLE Gamma shape k: 1 = exponential), how much the shaking renewed
 the bridges (ruptures per bridge) and the fraction of tiny bridges (V < 10 v_new xi^3).
