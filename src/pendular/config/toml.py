@@ -114,6 +114,7 @@ OPTION_KEYS: dict[str, str] = {
     "overlap_tolerance": "network.overlap_tolerance",
     "bridge_gap": "network.bridge_gap",
     "mean_volume": "liquid.mean_volume",
+    "distribution": "liquid.distribution",
     "theta_r": "hysteresis.theta_r_deg",
     "theta_a": "hysteresis.theta_a_deg",
     "model": "transport.model",
