@@ -215,18 +215,20 @@ def test_run_that_meets_nan_stops_with_where_and_when_and_keeps_checkpoint(tmp_p
     import pendular.transport as tr
     from pendular.io.checkpoint import load_checkpoint
 
-    real = tr.simulate
+    from pendular.simulation import Simulation
+
+    real = Simulation.run
     seen = {"n": 0}
 
-    def poisoned(*args, **kwargs):
+    def poisoned(self, *args, **kwargs):
         # an observer that "finds" a NaN at the 4th output time, raised inside the engine's loop
         def observer(t, st):
             seen["n"] += 1
             if seen["n"] == 4:
                 raise tr.IntegrationError("NaN volume", t=t, index=17, reason="V is NaN")
-        return real(*args, observers=(observer,), **kwargs)
+        return real(self, *args, observers=(observer,), **kwargs)
 
-    monkeypatch.setattr(tr, "simulate", poisoned)
+    monkeypatch.setattr(Simulation, "run", poisoned)
     ck = tmp_path / "ck.npz"
     res = _runner().invoke(main, ["run", "setup-b", *TINY, "--out", str(tmp_path / "r.nc"),
                                   "--checkpoint", str(ck)])

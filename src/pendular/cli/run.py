@@ -112,6 +112,9 @@ def run(target, figures, restart, as_json, **options) -> None:
     names = runs.integrator_names()
     if options.get("packing") and options.get("bed"):
         raise click.BadParameter("give either --packing or --bed, not both", param_hint="--packing")
+    src = "--packing" if options.get("packing") else ("--bed" if options.get("bed") else None)
+    if src and options.get("L") is not None:
+        raise click.BadParameter(f"--L applies to the lattice set-up, not to {src}", param_hint=src)
     ck = None
     if restart is not None:
         from pendular.io.checkpoint import load_checkpoint
