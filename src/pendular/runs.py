@@ -51,6 +51,33 @@ RESTART_MUTABLE = {"output": {"path", "checkpoint", "checkpoint_every", "save_st
                    "runtime": {"threads", "progress"}, "integrator": {"t_end"}}
 
 
+#: Resident bytes per bridge of a lattice run (state, network, integrator work, recorder; the L = 200
+#: run peaks at 97 B per bridge today, see the performance issue) used to refuse runs that cannot fit.
+BYTES_PER_BRIDGE = 100
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_memory(n_bridges: int, what: str) -> None:
+    """Refuse a run whose estimated memory exceeds the available memory, naming both."""
+    need = n_bridges * BYTES_PER_BRIDGE
+    avail = _available_memory()
+    if avail is not None and need > avail:
+        L_fit = int((avail / BYTES_PER_BRIDGE / 3) ** (1 / 3))
+        raise DomainError(f"{what} needs about {need / 1e9:.3g} GB ({n_bridges:.3g} bridges at about "
+                          f"{BYTES_PER_BRIDGE} B each); {avail / 1e9:.3g} GB are available here "
+                          f"(a lattice up to about L = {L_fit} fits)")
+
+
 # ---------------------------------------------------------------------------------- sources
 def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
     """The network of ``cfg`` and what comes with it.
@@ -64,6 +91,8 @@ def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
     bed = None
     if src == "lattice":
         from pendular.network import cubic_lattice
+
+        check_memory(3 * net_cfg.L ** 3, f"L = {net_cfg.L}")
 
         network = cubic_lattice(net_cfg.L, conductance=cfg.transport.conductance)
         attrs["L"] = int(net_cfg.L)

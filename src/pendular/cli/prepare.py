@@ -1,14 +1,12 @@
 """CLI commands for bed preparation by Contact Dynamics (prepare).
 
 ``pendular prepare [CONFIG.toml] [--n-beads N --r-pol R --W W --cycles C --seed S ...] --out bed.nc [--json]``
-Options override the ``[prepare]`` table of the config file. Angles in degrees,
+Options override the ``[prepare]`` section of the run configuration file (the one schema of ``pendular run``). Angles in degrees,
 R+ in metres, frequency in Hz. With ``--json`` exactly one JSON object goes to
 stdout; the progress bar (simulated time) goes to stderr.
 """
 
 from __future__ import annotations
-
-from dataclasses import asdict
 
 import click
 
@@ -63,12 +61,18 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
     bead centres/radii (R0 = R+), bridges (pairs, gap S, xi, volume V), the
     configuration and statistics in attributes.
     """
-    from pendular.particles.prepare import PrepareConfig, prepare
+    from pendular.config import RunConfig, check_output_writable, load_config, replace_sections
+    from pendular.particles.prepare import prepare
 
-    cfg = PrepareConfig.from_toml(config) if config else PrepareConfig()
+    # the [prepare] section of a run configuration (the one schema), options on top
+    run_cfg = load_config(config) if config else RunConfig()
     changes = {k: v for k, v in overrides.items() if v is not None}
     if changes:
-        cfg = PrepareConfig.from_dict({**asdict(cfg), **changes})
+        run_cfg = replace_sections(run_cfg, prepare=changes)
+    cfg = run_cfg.prepare.to_prepare_config()
+    check_output_writable(out, "--out")          # before the work, not after
+    if vtk_prefix:
+        check_output_writable(vtk_prefix + "_beads.vtu", "--vtk")
     bed = prepare(cfg, progress=progress)
     bed.save(out)
     if vtk_prefix:

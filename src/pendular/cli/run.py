@@ -224,9 +224,30 @@ def plot(files, out_dir) -> None:
     from pendular.analysis.plots import plot_standard
     from pendular.io.results import open_results
 
-    datasets = [open_results(f) for f in files]
+    datasets = []
+    for f in files:
+        ds = open_results(f)
+        _check_plottable(ds, f)
+        datasets.append(ds)
+    _check_dir(out_dir, "--out")
     for p in plot_standard(datasets, out_dir):
         click.echo(str(p))
+
+
+def _check_plottable(ds, path: str) -> None:
+    """A results file of `pendular run` with finite variances, or one line saying what it is not."""
+    import numpy as np
+
+    if ds.attrs.get("kind") == "pendular.PreparedBed":
+        raise click.BadParameter(f"{path!r} is a prepared bed, not a results file; run it first "
+                                 f"(pendular run --bed {path})", param_hint="FILES")
+    missing = [v for v in ("time", "sigma_v2", "sigma_p2", "volume_pdf") if v not in ds.variables]
+    if missing:
+        raise click.BadParameter(f"{path!r} is not a pendular results file (no {', '.join(missing)})",
+                                 param_hint="FILES")
+    for v in ("sigma_v2", "sigma_p2"):
+        if not np.isfinite(ds[v].values).any():
+            raise click.BadParameter(f"{path!r}: {v} has no finite value; nothing to plot", param_hint="FILES")
 
 
 @click.command("bench")

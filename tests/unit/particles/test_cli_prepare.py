@@ -38,3 +38,15 @@ def test_prepare_cli_bad_input_is_one_line(tmp_path):
     cfg.write_text("[prepare]\nn_bead = 60\n")
     res = CliRunner().invoke(main, ["prepare", str(cfg), "--out", str(tmp_path / "x.nc")])
     assert res.exit_code == 2 and "n_bead" in res.output
+
+
+def test_prepare_config_is_the_run_schema_and_checked_before_work(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[prepare]\nW = "0.02"\n')           # a string never passes as a number
+    res = CliRunner().invoke(main, ["prepare", str(cfg), "--out", str(tmp_path / "x.nc")])
+    assert res.exit_code == 2 and "prepare.W" in res.output and "string" in res.output
+    cfg.write_text("[runtime]\nfoo = 1\n")              # unknown keys in any section
+    res = CliRunner().invoke(main, ["prepare", str(cfg), "--out", str(tmp_path / "x.nc")])
+    assert res.exit_code == 2 and "runtime.foo" in res.output
+    res = CliRunner().invoke(main, ["prepare", "--n-beads", "60", "--out", str(tmp_path / "no" / "x.nc")])
+    assert res.exit_code == 2 and "does not exist" in res.output and len(res.output.strip().splitlines()) == 1
