@@ -18,8 +18,8 @@ figure can be redrawn from the file alone. Files open directly with
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,7 @@ import numpy as np
 import xarray as xr
 
 from pendular.errors import ConfigError, DomainError
+from pendular.io.atomic import write_bytes_atomic
 
 __all__ = ["VARIABLES", "make_dataset", "write_results", "open_results", "ENGINE"]
 
@@ -130,18 +131,30 @@ def make_dataset(data: Mapping[str, Any], attrs: Mapping[str, Any] | None = None
 
 
 def write_results(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
-    """Write ``ds`` to a netCDF-4 file (h5netcdf engine), atomically (temp file + rename)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
-    os.close(fd)
+    """Write ``ds`` to a netCDF-4 file (h5netcdf engine), atomically.
+
+    The file is rendered into memory first and the bytes are written by
+    :func:`pendular.io.atomic.write_bytes_atomic`: HDF5 crashes the process
+    (SIGSEGV) when the disk fills during its own write, so it never writes to
+    disk here. A full disk, a read-only directory etc. raise
+    :class:`~pendular.errors.OutputError` ("no space left writing PATH"); the
+    previous file under ``path`` is then left as it was and no temporary file
+    remains. Costs one in-memory copy of the encoded file.
+    """
+    return write_bytes_atomic(path, _render(ds))
+
+
+def _render(ds: xr.Dataset) -> bytes | memoryview:
+    """The netCDF-4 bytes of ``ds`` (h5netcdf into memory, never onto disk)."""
     try:
-        ds.to_netcdf(tmp, engine=ENGINE, invalid_netcdf=False)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+        data = ds.to_netcdf(engine=ENGINE, invalid_netcdf=False)
+    except (ValueError, TypeError):  # an xarray that renders only scipy files without a path
+        data = None
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        buf = io.BytesIO()
+        ds.to_netcdf(buf, engine=ENGINE, invalid_netcdf=False)
+        data = buf.getbuffer()
+    return data
 
 
 def open_results(path: str | os.PathLike[str]) -> xr.Dataset:
