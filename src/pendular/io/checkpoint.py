@@ -213,6 +213,11 @@ def _short(v: Any) -> str:
 
 # --------------------------------------------------------------------------- resume payloads
 
+def _num(x: Any) -> str:
+    """A numpy scalar as the plain Python repr (0.5, not np.float64(0.5))."""
+    return repr(x.item() if isinstance(x, np.generic) else x)
+
+
 _STATE_FLOAT = ("V", "beta", "theta", "P")
 _STATE_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials")
 _THETA_SLACK = 1e-9   # rad: round-off allowed at the hysteresis bounds
@@ -278,12 +283,12 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
         fin = np.isfinite(a)
         if not fin.all():
             i = int(np.flatnonzero(~fin)[0])
-            raise bad(f"state/{key}[{i}]", f"= {a[i]!r} is not finite")
+            raise bad(f"state/{key}[{i}]", f"= {_num(a[i])} is not finite")
 
     def first(key: str, mask: np.ndarray, allowed: str) -> None:
         if mask.any():
             i = int(np.flatnonzero(mask)[0])
-            raise bad(f"state/{key}[{i}]", f"= {arrays[key][i]!r} is outside the allowed range {allowed}")
+            raise bad(f"state/{key}[{i}]", f"= {_num(arrays[key][i])} is outside the allowed range {allowed}")
 
     V, beta, theta, mode, P = (arrays[k] for k in ("V", "beta", "theta", "mode", "P"))
     first("V", ~(V > 0.0), "(0, inf) R0^3")
@@ -354,12 +359,12 @@ def _check_pressure(V, theta, P, table, S, xi, bad) -> None:
     off = status != 0
     if off.any():
         i = int(np.flatnonzero(off)[0])
-        raise bad(f"state/V[{i}]", f"= {V[i]!r} with theta = {theta[i]!r} rad has no bridge in the table "
+        raise bad(f"state/V[{i}]", f"= {_num(V[i])} with theta = {_num(theta[i])} rad has no bridge in the table "
                                    f"(status {int(status[i])})")
     Pt = P0 / xi
     scale = np.maximum(np.abs(Pt), 1.0 / (xi * pscale(V0, S0)))
     err = np.abs(P - Pt) / scale
     if np.any(err > 1e-3):
         i = int(np.argmax(err))
-        raise bad(f"state/P[{i}]", f"= {P[i]!r} disagrees with the table's {Pt[i]!r} at V = {V[i]!r}, "
-                                   f"theta = {theta[i]!r} rad (relative {err[i]:.2g} > 1e-3)")
+        raise bad(f"state/P[{i}]", f"= {_num(P[i])} disagrees with the table's {_num(Pt[i])} at V = {_num(V[i])}, "
+                                   f"theta = {_num(theta[i])} rad (relative {err[i]:.2g} > 1e-3)")
