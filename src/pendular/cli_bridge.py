@@ -136,7 +136,9 @@ def cycle(theta_r, theta_a, S, v_min, v_max, out, as_json):
     tab = t.get_table(progress=True)
     res = volume_cycle(tab, math.radians(theta_r), math.radians(theta_a), S=S, v_min=v_min, v_max=v_max)
     fig = cycle_figure(tab, res, math.radians(theta_r), math.radians(theta_a), S=S)
-    fig.savefig(out, dpi=150)
+    from pendular.analysis.plots import save_figure
+
+    save_figure(fig, out, dpi=150)
     if as_json:
         echo_json({k: v.tolist() for k, v in res.items()} | {"figure": out})
     else:

@@ -46,9 +46,30 @@ def _figure(ncols: int = 1, width: float = 5.0, height: float = 4.0) -> tuple[An
     return fig, axes
 
 
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: float = 120) -> Path:
+    """Write ``fig`` to ``path`` atomically (:func:`pendular.io.atomic.atomic_write`).
+
+    The figure is rendered into the temporary file object, so the format is
+    given explicitly: the file suffix where matplotlib knows it, else PNG. A
+    full disk or read-only folder raises :class:`~pendular.errors.OutputError`
+    ("no space left writing PATH") and leaves an older file as it was.
+    """
+    from pendular.io.atomic import atomic_write
+
+    p = Path(path)
+    fmt = p.suffix[1:].lower()
+    try:
+        known = fig.canvas.get_supported_filetypes()
+    except AttributeError:
+        known = {}
+    if fmt not in known:
+        fmt = "png"
+    return atomic_write(p, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi))
+
+
 def _save(fig: Any, out: str | os.PathLike[str] | None) -> Any:
     if out is not None:
-        fig.savefig(Path(out), dpi=120)
+        save_figure(fig, out, dpi=120)
     return fig
 
 

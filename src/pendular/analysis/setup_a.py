@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import xarray as xr
 
+from pendular.analysis.plots import save_figure
 from pendular.errors import DomainError
 
 __all__ = ["ExponentialFit", "fit_exponential", "mode_fractions", "bin_spread", "binned_deviation",
@@ -123,10 +124,10 @@ def plot_initial_distribution(V, path, *, fit: ExponentialFit | None = None, bin
     ax.set_title(title or f"post-shaking volumes, cv = {fit.cv:.2f}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return p
+    try:
+        return save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def _bin_lines(ax, ds, style, label, color=None):
@@ -163,10 +164,10 @@ def plot_binned_relaxation(runs: Mapping[float, Mapping[str, xr.Dataset]], path)
         ax.set_ylabel(r"$\langle V\rangle_{\rm bin}$ [$R_0^3$]")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return p
+    try:
+        return save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def plot_pdfs_theta_modes(ds: xr.Dataset, path) -> Path:
@@ -198,10 +199,10 @@ def plot_pdfs_theta_modes(ds: xr.Dataset, path) -> Path:
     ax[2].legend(fontsize=8)
     fig.suptitle(f"set-up A, {ds.attrs['model']}, dtheta = {ds.attrs['dtheta_deg']:.3g} deg")
     fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return p
+    try:
+        return save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def plot_final_pdf_vs_rpol(runs: Mapping[float, xr.Dataset], path) -> Path:
@@ -231,7 +232,7 @@ def plot_final_pdf_vs_rpol(runs: Mapping[float, xr.Dataset], path) -> Path:
     ax[1].set_xlabel(r"$r_{pol}$")
     ax[1].set_ylabel(r"$\sigma_v^2(t_{end})$ [$R_0^6$]")
     fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return p
+    try:
+        return save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
