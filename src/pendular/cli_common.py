@@ -17,15 +17,46 @@ class InputError(click.ClickException):
     exit_code = 2
 
 
+class Interrupted(click.exceptions.Exit):
+    """Ctrl-C: "interrupted" on stderr, exit status 130 (128 + SIGINT), no traceback."""
+
+
+def _os_error_line(exc: OSError) -> str:
+    """One line for an OSError: the reason and the file it concerns."""
+    why = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
+    name = exc.filename if exc.filename is not None else None
+    return f"{why}: {str(name)!r}" if name is not None else why
+
+
 def user_errors(fn):
-    """Turn pendular's input errors into one-line click errors (exit status 2, no traceback)."""
+    """Turn pendular's errors into one-line click errors (exit status 2, no traceback).
+
+    Input errors (PendularError, ValueError), file errors (OutputError, other
+    OSErrors: full disk, read-only folder, missing file), a RecursionError
+    (e.g. a pathologically nested input) and MemoryError each print one
+    ``Error: ...`` line and exit 2. Ctrl-C prints "interrupted" and exits 130.
+    A broken pipe is left to click (quiet exit).
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (PendularError, ValueError) as exc:
-            raise InputError(str(exc)) from None
+        except click.exceptions.ClickException:
+            raise
+        except (PendularError, ValueError) as exc:  # OutputError is a PendularError: "no space left writing X"
+            raise InputError(" ".join(str(exc).split()) or type(exc).__name__) from None
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise InputError(_os_error_line(exc)) from None
+        except RecursionError:
+            raise InputError("the input is nested too deeply to process (recursion limit reached)") from None
+        except MemoryError:
+            raise InputError("out of memory") from None
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            raise Interrupted(130) from None
 
     return wrapper
 
