@@ -37,13 +37,33 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     """
     from pendular.bridge import scaling
 
+    from pendular.bridge import solver as _solver
+    from pendular.errors import PendularError
+
     if (theta is None) == (beta is None):
         raise InputError("give exactly one of --theta (sliding) or --beta (pinned), in degrees")
+    for name, value in (("--r1", r1), ("--r2", r2)):
+        if not (scaling.R_MIN <= value <= scaling.R_MAX):
+            raise InputError(f"{name} = {value!r} R0 is outside the allowed range "
+                             f"[{scaling.R_MIN:g}, {scaling.R_MAX:g}] R0")
+    # angles are checked here, in the unit the user typed
+    if theta is not None and not (0.0 <= theta <= math.degrees(_solver.THETA_MAX)):
+        raise InputError(f"--theta = {theta!r} deg is outside the allowed range "
+                         f"[0, {math.degrees(_solver.THETA_MAX):g}] deg")
+    if beta is not None and not (0.0 < beta <= math.degrees(_solver.BETA_MAX)):
+        raise InputError(f"--beta = {beta!r} deg is outside the allowed range "
+                         f"(0, {math.degrees(_solver.BETA_MAX):g}] deg")
     xi = scaling.derjaguin_xi(r1, r2)
-    if theta is not None:
-        sol = scaling.solve_sliding_scaled(V, S, math.radians(theta), xi)
-    else:
-        sol = scaling.solve_pinned_scaled(V, S, math.radians(beta), xi)
+    try:
+        if theta is not None:
+            sol = scaling.solve_sliding_scaled(V, S, math.radians(theta), xi)
+        else:
+            sol = scaling.solve_pinned_scaled(V, S, math.radians(beta), xi)
+    except (PendularError, ValueError) as exc:
+        msg = _in_degrees(str(exc))
+        if xi != 1.0:
+            msg += f" (values of the unit-sphere bridge after Derjaguin scaling, xi = {xi:.6g})"
+        raise InputError(msg) from None
     S_w = scaling.rupture_gap_willett_scaled(V, sol.theta, xi)
     try:
         S_x = scaling.rupture_gap_exact_scaled(V, sol.theta, xi)
@@ -68,6 +88,21 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     click.echo(f"  force       = {sol.force:.10g} gamma R0   (attractive > 0)")
     exact = "not available" if S_x is None else f"{S_x:.8g} R0"
     click.echo(f"  rupture gap = {exact} exact, {S_w:.8g} R0 Willett (1 + theta/2) V^(1/3)")
+
+
+_NUM = r"[-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf)"
+
+
+def _in_degrees(msg: str) -> str:
+    """The solver's messages quote angles in rad; the CLI user typed degrees."""
+    import re
+
+    def deg(x: str) -> str:
+        return f"{math.degrees(float(x)):.6g}"
+
+    msg = re.sub(rf"([\[(])({_NUM}), ({_NUM})([\])]) rad\b",
+                 lambda m: f"{m[1]}{deg(m[2])}, {deg(m[3])}{m[4]} deg", msg)
+    return re.sub(rf"({_NUM}) rad\b", lambda m: f"{deg(m[1])} deg", msg)
 
 
 @click.group()

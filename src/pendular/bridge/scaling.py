@@ -27,15 +27,21 @@ __all__ = [
 ]
 
 
+#: Bead radii [R0] the scaling accepts. Beyond them V / xi^3 and S / xi under- or
+#: overflow double precision (xi = 1e-300 made xi^3 = 0: a ZeroDivisionError).
+R_MIN, R_MAX = 1e-6, 1e6
+
+
 def derjaguin_xi(R1: float, R2: float) -> float:
-    """xi = R_c / R0 = 2 R1 R2 / (R1 + R2) for bead radii R1, R2 [R0]."""
-    R1 = check_range("R1", R1, 0.0, math.inf, lo_open=True, hi_open=True, unit="R0")
-    R2 = check_range("R2", R2, 0.0, math.inf, lo_open=True, hi_open=True, unit="R0")
+    """xi = R_c / R0 = 2 R1 R2 / (R1 + R2) for bead radii R1, R2 [R0] in [R_MIN, R_MAX]."""
+    R1 = check_range("R1", R1, R_MIN, R_MAX, unit="R0")
+    R2 = check_range("R2", R2, R_MIN, R_MAX, unit="R0")
     return 2.0 * R1 * R2 / (R1 + R2)
 
 
 def _xi(xi: float) -> float:
-    return check_range("xi", xi, 0.0, math.inf, lo_open=True, hi_open=True)
+    # xi of radii in [R_MIN, R_MAX] lies in [R_MIN, 2 R_MAX)
+    return check_range("xi", xi, R_MIN, 2.0 * R_MAX)
 
 
 def scale_solution(sol0: BridgeSolution, xi: float) -> BridgeSolution:
