@@ -167,6 +167,8 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
         raise ConfigError(f"checkpoint {name} is not a pendular checkpoint (no metadata)")
     raw = stored.pop(_META_KEY)
     try:
+        if not isinstance(raw, np.ndarray):
+            raise ValueError("metadata is not a .npy array")
         if raw.dtype != np.uint8 or raw.ndim != 1:
             raise ValueError(f"metadata is a {raw.dtype} array of shape {raw.shape}, not bytes")
         doc = json.loads(raw.tobytes().decode("utf-8"))
@@ -190,6 +192,9 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
     absent = [v for v in names.values() if v not in stored]
     if absent:
         raise ConfigError(f"checkpoint {name} is damaged: array {absent[0]!r} is missing")
+    foreign = [k for k, v in stored.items() if not isinstance(v, np.ndarray)]
+    if foreign:  # np.load hands back the raw bytes of members that are not .npy arrays
+        raise ConfigError(f"checkpoint {name} is damaged: member {_short(foreign[0])} is not a .npy array")
     arrays = {path_: stored[member] for path_, member in names.items()}
     try:
         data = _unpack(doc["data"], arrays)
@@ -304,7 +309,10 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
     def number(key: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise bad(key, f"= {_short(value)} is not a number")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            v = math.inf
         if not math.isfinite(v):
             raise bad(key, f"= {v!r} is not finite")
         return v
