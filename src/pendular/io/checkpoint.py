@@ -212,7 +212,8 @@ def _why(exc: BaseException) -> str:
 
 
 def _short(v: Any) -> str:
-    text = repr(v)
+    """repr of a value on one line, at most 80 characters (2-d arrays print on several)."""
+    text = " ".join(repr(v).split())
     return text if len(text) <= 80 else text[:77] + "..."
 
 
