@@ -77,6 +77,7 @@ CRAFTED = {
     "t a string": (_set("state/t", "0.5"), ["state/t", "'0.5'"]),
     "t huge int": (_set("state/t", 10 ** 400), ["state/t", "inf"]),
     "h negative": (_set("state/h", -1e-3), ["state/h", "-0.001"]),
+    "h a 2-d array": (_set("state/h", np.zeros((2, 2))), ["state/h", "not a number"]),
     "mode = 7": (_at("mode", 2, 7), ["state/mode[2]", "7"]),
     "mode int64": (_set("state/mode", lambda a: a.astype(np.int64)), ["state/mode", "int64"]),
     "theta = 3 rad": (_at("theta", 1, 3.0), ["state/theta[1]", "3.0"]),
