@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import warnings
 
 import click
 
@@ -28,6 +29,18 @@ def _os_error_line(exc: OSError) -> str:
     return f"{why}: {str(name)!r}" if name is not None else why
 
 
+def _one_line_warning(fallback):
+    """showwarning that prints pendular's own warnings as one ``Warning: ...`` line on stderr."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if getattr(category, "__module__", "").startswith("pendular"):
+            click.echo(f"Warning: {' '.join(str(message).split())}", err=True)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def user_errors(fn):
     """Turn pendular's errors into one-line click errors (exit status 2, no traceback).
 
@@ -35,13 +48,17 @@ def user_errors(fn):
     OSErrors: full disk, read-only folder, missing file), a RecursionError
     (e.g. a pathologically nested input) and MemoryError each print one
     ``Error: ...`` line and exit 2. Ctrl-C prints "interrupted" and exits 130.
+    Warnings of pendular's own categories (e.g. a rebuilt table cache) print
+    as one ``Warning: ...`` line.
     A broken pipe is left to click (quiet exit).
     """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.showwarning = _one_line_warning(warnings.showwarning)
+                return fn(*args, **kwargs)
         except click.exceptions.ClickException:
             raise
         except (PendularError, ValueError) as exc:  # OutputError is a PendularError: "no space left writing X"

@@ -110,3 +110,38 @@ def test_in_degrees_converts_values_and_ranges():
     msg = _in_degrees(f"theta = {math.radians(30)!r} rad is outside [0, {math.radians(89)!r}] rad; "
                       f"beta = 1e-3 rad (0, {math.radians(85)}] rad")
     assert msg == "theta = 30 deg is outside [0, 89] deg; beta = 0.0572958 deg (0, 85] deg"
+
+
+def test_pendular_warnings_are_one_line():
+    import warnings
+
+    from pendular.bridge.tables import TableCacheWarning
+
+    @click.command()
+    @user_errors
+    def cmd():
+        warnings.warn("table file 'x.npz' is empty; rebuilding it", TableCacheWarning)
+        click.echo("done")
+
+    r = CliRunner().invoke(cmd, [])
+    assert r.exit_code == 0
+    assert r.output.splitlines() == ["Warning: table file 'x.npz' is empty; rebuilding it", "done"]
+
+
+def test_tables_info_reports_a_damaged_cache_in_one_line(tmp_path, monkeypatch, fake_build):
+    """`pendular tables info` on an empty cache file: one Warning line, then the rebuilt table's info."""
+    from pendular.bridge import tables as T
+
+    monkeypatch.setenv("PENDULAR_CACHE_DIR", str(tmp_path))
+    from faultkit import fake_solver, tiny_spec
+
+    monkeypatch.setattr(T, "PRESETS", {"default": tiny_spec(), "fine": tiny_spec()})
+    monkeypatch.setattr(T, "_default_solver", fake_solver)
+    path = T.cache_path(tiny_spec(), fake_solver().version)
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"")
+    r = CliRunner().invoke(main, ["tables", "info", "--json"])
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in r.output.splitlines() if ln.startswith("Warning:")]
+    assert warn == [f"Warning: table file {str(path)!r} is empty; rebuilding it"]
+    assert len(fake_build) == 1
