@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pendular.errors import ConfigError
-from pendular.io.checkpoint import FORMAT, load_checkpoint, save_checkpoint, validate_payload
+from pendular.io.checkpoint import load_checkpoint, save_checkpoint, validate_payload
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

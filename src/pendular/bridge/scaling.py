@@ -14,8 +14,6 @@ All lengths here are in units of R0.
 
 from __future__ import annotations
 
-import math
-
 from pendular.bridge import profile as _pr
 from pendular.bridge import solver
 from pendular.bridge.solver import BridgeSolution
