@@ -25,8 +25,7 @@ class Interrupted(click.exceptions.Exit):
 def _os_error_line(exc: OSError) -> str:
     """One line for an OSError: the reason and the file it concerns."""
     why = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
-    name = exc.filename if exc.filename is not None else None
-    return f"{why}: {str(name)!r}" if name is not None else why
+    return f"{why}: {str(exc.filename)!r}" if exc.filename is not None else why
 
 
 def _one_line_warning(fallback):
