@@ -197,7 +197,7 @@ def _check_restart_compatible(cfg, saved) -> None:
                                   f"save_state, runtime.threads/progress and a later integrator.t_end)")
 
 
-def simulation_from_checkpoint(path, cfg=None, *, log: Log = _quiet, table=None):
+def simulation_from_checkpoint(path, cfg=None, *, log: Log = _quiet, table=None, source: str | None = None):
     """(Simulation continued from a checkpoint file or loaded Checkpoint, its config): the config stored in it,
     or ``cfg`` if given (it must describe the same physics, see :data:`RESTART_MUTABLE`)."""
     from pendular.config import config_from_toml
@@ -214,13 +214,13 @@ def simulation_from_checkpoint(path, cfg=None, *, log: Log = _quiet, table=None)
     else:
         _check_restart_compatible(cfg, saved)
     sim = simulation_from_config(cfg, log=log, table=table)
-    sim.resume(ck.data)
+    sim.resume(ck.data, source=f"checkpoint {source or str(path)!r}")
     log(f"restart from t = {float(sim.state.t):.6g} T0 ({sim.recorder.n_recorded} output times recorded)")
     return sim, cfg
 
 
-def run_config(cfg, *, restart=None, log: Log = _quiet,
-               write: bool = True) -> Results:
+def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
+               restart_source: str | None = None) -> Results:
     """Run ``cfg`` (or continue the checkpoint ``restart``, a path or a loaded Checkpoint) and write the results.
 
     Output paths are checked before any work. A restart may extend ``integrator.t_end``;
@@ -235,7 +235,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet,
     if cfg.output.checkpoint:
         check_output_writable(cfg.output.checkpoint, "output.checkpoint")
     if restart is not None:
-        sim, cfg = simulation_from_checkpoint(restart, cfg, log=log)
+        sim, cfg = simulation_from_checkpoint(restart, cfg, log=log, source=restart_source)
         if cfg.integrator.t_end < sim.state.t:
             raise DomainError(f"t_end = {cfg.integrator.t_end:g} T0 is outside the allowed range "
                               f"[{sim.state.t:g}, inf) T0: the checkpoint is at t = {sim.state.t:g}")

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from faultkit import python
 from pendular.cli import main
-from pendular.cli_common import user_errors
+from pendular.cli.common import user_errors
 from pendular.errors import DomainError, OutputError
 
 
@@ -43,7 +43,7 @@ def test_user_errors_one_line(exc, status, line):
 
 _SIGINT = r"""
 import os, signal, time, click
-from pendular.cli_common import user_errors
+from pendular.cli.common import user_errors
 
 @click.command()
 @user_errors
@@ -105,7 +105,7 @@ def test_bridge_angles_in_degrees(args, words):
 
 
 def test_in_degrees_converts_values_and_ranges():
-    from pendular.cli_bridge import _in_degrees
+    from pendular.cli.bridge import _in_degrees
 
     msg = _in_degrees(f"theta = {math.radians(30)!r} rad is outside [0, {math.radians(89)!r}] rad; "
                       f"beta = 1e-3 rad (0, {math.radians(85)}] rad")

@@ -123,7 +123,7 @@ _SUBPROCESS = r"""
 import sys, click
 sys.path.insert(0, {kit!r})
 from faultkit import big_dataset
-from pendular.cli_common import user_errors
+from pendular.cli.common import user_errors
 from pendular.io.results import write_results
 
 @click.command()

@@ -137,7 +137,7 @@ def run(target, figures, restart, as_json, **options) -> None:
         check_output_writable(cfg.output.checkpoint, "output.checkpoint")
     if figures is not None:
         _check_dir(figures, "--figures")
-    res = runs.run_config(cfg, restart=ck, log=_info)
+    res = runs.run_config(cfg, restart=ck, log=_info, restart_source=restart)
     if figures is not None:
         for p in res.plot(figures):
             _info(f"wrote {p}")

@@ -54,6 +54,12 @@ def describe_os_error(exc: OSError, path: str | os.PathLike[str], action: str = 
     return f"{why} {action} {shown!r}"
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
     """Write ``path`` atomically: ``write(fh)`` fills a temporary binary file, then it is renamed.
 
@@ -70,6 +76,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
         raise OutputError(describe_os_error(exc, p)) from None
     try:
         try:
+            os.fchmod(fd, 0o666 & ~_umask())   # mkstemp makes 0600; a results file is as any other file
             with os.fdopen(fd, "wb") as fh:
                 write(fh)
                 fh.flush()

@@ -28,12 +28,16 @@ from pendular.simulation.grid import OutputGrid
 from pendular.simulation.inputs import ExponentialVolumes, Hysteresis
 from pendular.simulation.recorder import Recorder
 
-__all__ = ["Simulation", "RunFailed", "CHECKPOINT_FORMAT"]
+__all__ = ["Simulation", "RunFailed", "CheckpointWarning", "CHECKPOINT_FORMAT"]
 
 #: Format tag of the engine's checkpoint payload.
 CHECKPOINT_FORMAT = "pendular-simulation-2"
 
 Observer = Callable[[float, Any], None]
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint could not be written (full disk, ...); the run went on and the previous file is kept."""
 
 
 class RunFailed(PendularError):
@@ -256,8 +260,13 @@ class Simulation:
                 "n_ruptured_run": int(self.n_ruptured_run), "n_ruptured_beyond": int(self.n_ruptured_beyond),
                 "V0": self.V0.copy(), "total0": self.total0, "bridge_rhs": float(self._bridge_rhs)}
 
-    def resume(self, payload: dict[str, Any]) -> None:
-        """Continue from ``payload`` (from :meth:`payload` or a checkpoint file's data)."""
+    def resume(self, payload: dict[str, Any], *, source: str = "checkpoint") -> None:
+        """Continue from ``payload`` (from :meth:`payload` or a checkpoint file's data).
+
+        The payload is checked before anything is adopted (shapes, dtypes, ranges, mode
+        codes, theta in [theta_r, theta_a], P consistent with the table; see
+        :func:`pendular.io.checkpoint.validate_payload`); ``source`` names it in messages.
+        """
         from pendular.transport import TransportState
 
         if payload.get("format") != CHECKPOINT_FORMAT:
@@ -266,19 +275,34 @@ class Simulation:
         for key, val in (("integrator", self.integrator), ("model", self.model)):
             if payload.get(key) != val:
                 raise ConfigError(f"checkpoint has {key} = {payload.get(key)!r}, not {val!r}")
-        self.liquid.restore(payload["liquid"])
-        st = TransportState.from_dict(payload["state"])
-        if st.n_bridges != int(self.liquid.alive.sum()):
-            raise ConfigError(f"checkpoint state has {st.n_bridges} bridges; its bridge list has "
-                              f"{int(self.liquid.alive.sum())}")
-        self.state = st
-        self.recorder = Recorder.from_dict(payload["recorder"])
-        self.grid = np.asarray(payload["grid"], dtype=np.float64)
+        from pendular.io.checkpoint import validate_payload
+
+        try:
+            liquid = payload["liquid"]
+            alive = np.asarray(liquid["alive"])
+            film = np.asarray(liquid["film"])
+            if alive.dtype != bool or film.dtype != np.float64 or not np.all(np.isfinite(film)) \
+                    or (film.size and film.min() < 0):
+                raise ConfigError("checkpoint liquid/alive must be booleans and liquid/film finite volumes >= 0")
+            self.liquid.restore(liquid)
+            ids = self.liquid.ids
+            validate_payload(payload, n_bridges=ids.size, table=self.table, theta_r=self.params.theta_r,
+                             theta_a=self.params.theta_a, S=self.S[ids], xi=self.xi[ids], source=source)
+            st = TransportState.from_dict(payload["state"])
+            recorder = Recorder.from_dict(payload["recorder"])
+            grid = np.asarray(payload["grid"], dtype=np.float64)
+            V0 = np.asarray(payload["V0"], dtype=np.float64)
+            counts = int(payload["n_ruptured_run"]), int(payload["n_ruptured_beyond"])
+            total0 = float(payload["total0"])
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"{source}: not a resume payload of this engine ({type(exc).__name__}: {exc})") from None
+        if grid.ndim != 1 or grid.size < 1 or V0.shape != (self.network.n_bridges,) or recorder.n_recorded > grid.size:
+            raise ConfigError(f"{source}: grid, V0 or the recorder do not match this network")
+        self.state, self.recorder, self.grid, self.V0, self.total0 = st, recorder, grid, V0, total0
         self.atol = payload["atol"]
-        self.n_ruptured_run = int(payload["n_ruptured_run"])
-        self.n_ruptured_beyond = int(payload["n_ruptured_beyond"])
-        self.V0 = np.asarray(payload["V0"], dtype=np.float64)
-        self.total0 = float(payload["total0"])
+        self.n_ruptured_run, self.n_ruptured_beyond = counts
         self._bridge_rhs = float(payload.get("bridge_rhs", 0.0))
         self._net = self._live_network()
 
@@ -329,7 +353,13 @@ class Simulation:
 
         def save(payload: dict) -> None:
             if checkpoint is not None:
-                save_checkpoint(checkpoint, payload, ck_meta)
+                try:
+                    save_checkpoint(checkpoint, payload, ck_meta)
+                except (OSError, DomainError) as exc:   # the run goes on; the last good file is kept
+                    import warnings
+
+                    warnings.warn(f"checkpoint not written ({exc}); the run continues", CheckpointWarning,
+                                  stacklevel=2)
             if checkpoint_cb is not None:
                 checkpoint_cb(payload)
 
