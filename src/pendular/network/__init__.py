@@ -1,5 +1,13 @@
-"""pendular.network: bridge-bead incidence and its builders (cubic lattice, packings)."""
+"""pendular.network: bridge-bead incidence and its builders (cubic lattice, packings).
 
-from pendular.network.core import BridgeNetwork, CubicLattice, cubic_lattice, from_packing, make_network
+``core`` (BridgeNetwork, make_network), ``lattice`` (CubicLattice, cubic_lattice),
+``packing`` (from_packing, network_from_packing). The old path
+``pendular.network.core`` still gives every name.
+"""
 
-__all__ = ["BridgeNetwork", "CubicLattice", "cubic_lattice", "from_packing", "make_network"]
+from pendular.network.core import BridgeNetwork, make_network
+from pendular.network.lattice import CubicLattice, cubic_lattice
+from pendular.network.packing import from_packing, network_from_packing
+
+__all__ = ["BridgeNetwork", "CubicLattice", "cubic_lattice", "from_packing", "make_network",
+           "network_from_packing"]

@@ -1,4 +1,7 @@
-"""Bridge networks: bridge-bead incidence as flat arrays, and their builders.
+"""Bridge networks: bridge-bead incidence as flat arrays (BridgeNetwork, make_network).
+
+The builders live beside this module: :mod:`pendular.network.lattice` (set-up B)
+and :mod:`pendular.network.packing` (bead packings, set-up A and imports).
 
 Every capillary bridge joins two beads. Two bridges exchange liquid when they
 share a bead (thin-film flow across that bead), so the transport operator is
@@ -21,7 +24,7 @@ import numpy as np
 
 from pendular.errors import DomainError, check_range
 
-__all__ = ["BridgeNetwork", "CubicLattice", "make_network", "cubic_lattice", "from_packing"]
+__all__ = ["BridgeNetwork", "make_network"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,205 +204,15 @@ def make_network(bead_a, bead_b, n_beads: int, *, S=0.0, xi=1.0, conductance=1.0
         box=np.asarray(box, dtype=np.float64).reshape(3), periodic=tuple(bool(p) for p in periodic))
 
 
-class CubicLattice:
-    """Periodic simple cubic lattice of touching unit beads with *implicit* incidence (set-up B).
+def __getattr__(name: str):
+    # old import paths (pendular.network.core.cubic_lattice, ...) keep working; the builders
+    # moved to network/lattice.py and network/packing.py, which import this module
+    if name in ("CubicLattice", "cubic_lattice"):
+        from pendular.network import lattice
 
-    Same interface as :class:`BridgeNetwork` (``n_bridges``, ``n_beads``, ``S``,
-    ``xi``, ``conductance``, ``box``, ``periodic``, ``neighbour_counts()``,
-    ``degree()``, ``mean_coordination()``, ``bond_list()``, ``nbytes()``), but no
-    per-bridge index array is stored: bead c = (x L + y) L + z sits at
-    2 (x, y, z) [R0], and bridge 3 c + k joins it to its +x/+y/+z (k = 0/1/2)
-    neighbour, so the kernels compute both beads from the bridge index (the
-    lattice kernels in ``backends.numba_kernels`` never touch an incidence array:
-    at L = 200 the arrays would cost 16 of the ~60 bytes per bridge).
+        return getattr(lattice, name)
+    if name in ("from_packing", "network_from_packing"):
+        from pendular.network import packing
 
-    The explicit incidence (``bead_a``, ``bead_b``, ``a_ptr``, ``b_ptr``,
-    ``b_perm``, ``bridges_per_bead``) is built on first access, for the general
-    kernels and the NumPy backend, and then counted by :meth:`nbytes`.
-    """
-
-    #: bridges per bead (every bead has 6 bonds) and neighbour bridges per bridge
-    BRIDGES_PER_BEAD = 6
-    N_C = 10
-
-    def __init__(self, L: int, conductance=1.0):
-        if int(L) != L or L < 3:
-            raise DomainError(f"L = {L!r} is outside the allowed range [3, inf) (integer)")
-        L = int(L)
-        if 3 * L ** 3 > np.iinfo(np.int32).max:
-            raise DomainError(f"L = {L} gives more than 2^31 bridges")
-        self.L = L
-        self.n_beads = L ** 3
-        self.S = np.zeros(1)
-        self.xi = np.ones(1)
-        self.conductance = _as_param("conductance", conductance, self.n_beads, 0.0, np.inf)
-        self.box = np.full(3, 2.0 * L)
-        self.periodic = (True, True, True)
-        self._explicit = None
-
-    def __repr__(self) -> str:
-        return f"CubicLattice(L={self.L}, n_bridges={self.n_bridges})"
-
-    @property
-    def n_bridges(self) -> int:
-        """Number of bridges, 3 L^3."""
-        return 3 * self.n_beads
-
-    @property
-    def lattice_L(self) -> int:
-        """L, the beads per side (the kernels' switch to the implicit lattice layout)."""
-        return self.L
-
-    def explicit(self) -> BridgeNetwork:
-        """The same network as an explicit :class:`BridgeNetwork` (built once, then cached)."""
-        if self._explicit is None:
-            L = self.L
-            c = np.arange(L ** 3, dtype=np.int64)
-            x, y, z = c // (L * L), (c // L) % L, c % L
-            nbr = np.stack([((x + 1) % L) * L * L + y * L + z,
-                            x * L * L + ((y + 1) % L) * L + z,
-                            x * L * L + y * L + (z + 1) % L], axis=1)
-            self._explicit = make_network(np.repeat(c, 3), nbr.ravel(), L ** 3, S=0.0, xi=1.0,
-                                          conductance=self.conductance, box=self.box,
-                                          periodic=self.periodic)
-        return self._explicit
-
-    bead_a = property(lambda self: self.explicit().bead_a, doc="int32 (n,), built on first use")
-    bead_b = property(lambda self: self.explicit().bead_b, doc="int32 (n,), built on first use")
-    a_ptr = property(lambda self: self.explicit().a_ptr, doc="int32 (m+1,), built on first use")
-    b_ptr = property(lambda self: self.explicit().b_ptr, doc="int32 (m+1,), built on first use")
-    b_perm = property(lambda self: self.explicit().b_perm, doc="int32 (n,), built on first use")
-    bridges_per_bead = property(lambda self: self.explicit().bridges_per_bead,
-                                doc="int32 (m,), built on first use")
-
-    def neighbour_counts(self) -> np.ndarray:
-        """N_c = 10 for every bridge, int32 (n,)."""
-        return np.full(self.n_bridges, self.N_C, np.int32)
-
-    def mean_coordination(self) -> float:
-        """<N_c> = 10."""
-        return float(self.N_C)
-
-    def degree(self) -> np.ndarray:
-        """Conductance-weighted degree C_a (n_a - 1) + C_b (n_b - 1) of each bridge, float64 (n,)."""
-        if self.conductance.size == 1:
-            return np.full(self.n_bridges, 2.0 * (self.BRIDGES_PER_BEAD - 1) * self.conductance[0])
-        return self.explicit().degree()
-
-    def spectral_weight(self) -> np.ndarray:
-        """w_i = C_a n_a + C_b n_b (12 C), see :meth:`BridgeNetwork.spectral_weight`."""
-        if self.conductance.size == 1:
-            return np.full(self.n_bridges, 2.0 * self.BRIDGES_PER_BEAD * self.conductance[0])
-        return self.explicit().spectral_weight()
-
-    def bond_list(self):
-        """Explicit bonds (tests only), see :meth:`BridgeNetwork.bond_list`."""
-        return self.explicit().bond_list()
-
-    def nbytes(self) -> int:
-        """Memory held by the network arrays, bytes (the explicit incidence only once built)."""
-        own = self.S.nbytes + self.xi.nbytes + self.conductance.nbytes
-        return own + (0 if self._explicit is None else self._explicit.nbytes())
-
-
-def cubic_lattice(L: int, *, conductance=1.0) -> CubicLattice:
-    """Periodic simple cubic lattice of touching unit beads, L per side (set-up B).
-
-    L^3 beads of radius 1 [R0] at integer multiples of 2; 3 L^3 bridges (one per
-    lattice bond, S = 0, xi = 1); every bead carries 6 bridges, so every bridge
-    has N_c = 10 neighbour bridges. Bridge 3 c + k joins bead c to its +x/+y/+z
-    (k = 0/1/2) neighbour. L >= 3 (for L = 2 the two bonds between a pair of
-    beads would share both beads). The incidence is implicit (:class:`CubicLattice`).
-    """
-    return CubicLattice(L, conductance=conductance)
-
-
-def from_packing(centres, radii, box, *, periodic=(True, True, False), cutoff=None,
-                 conductance=1.0) -> BridgeNetwork:
-    """Bridges at contacts and at gaps below a cutoff in a packing of spheres (set-up A).
-
-    centres : float (m, 3) bead centres [R0], inside [0, box) along periodic axes.
-    radii : float (m,) bead radii [R0], > 0.
-    box : float (3,) box lengths [R0] (used along periodic axes).
-    cutoff : gap below which a bridge exists [R0]; a float, or a callable
-        ``cutoff(xi) -> (k,)`` of the Derjaguin factor (e.g. a rupture distance);
-        default 0 (contacts only). Overlapping beads (negative gap) get S = 0.
-    Each bridge gets its own S and Derjaguin xi = (2 R1 R2/(R1+R2))/R0 (Willett et
-    al., Langmuir 16, 9396 (2000)). Pairs are found with a cell list (O(m)).
-    """
-    X = np.asarray(centres, dtype=np.float64)
-    R = np.asarray(radii, dtype=np.float64).ravel()
-    box = np.asarray(box, dtype=np.float64).reshape(3)
-    per = np.array([bool(p) for p in periodic])
-    m = X.shape[0] if X.ndim == 2 else -1
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise DomainError(f"centres has shape {X.shape}; expected (m, 3)")
-    if R.size != m:
-        raise DomainError(f"radii has {R.size} entries; expected {m} (one per centre)")
-    if m == 0:
-        raise DomainError("centres is empty; at least 1 bead is required")
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(R))):
-        raise DomainError("centres/radii contain NaN or inf")
-    if R.min() <= 0:
-        raise DomainError(f"radius {R.min()!r} is outside the allowed range (0, inf)")
-    cut_max = 0.0
-    if cutoff is None:
-        cut_fn = None
-    elif callable(cutoff):
-        cut_fn = cutoff
-        cut_max = float(np.max(cutoff(np.array([1.0, 2 * R.max()]))))  # xi <= 2 R_max
-    else:
-        cut_max = check_range("cutoff", cutoff, 0.0, np.inf)
-        cut_fn = None
-    reach = 2.0 * R.max() + cut_max
-    for k in range(3):
-        if per[k]:
-            check_range(f"box[{k}]", box[k], 3.0 * reach, np.inf, unit="R0")
-            if X[:, k].min() < 0 or X[:, k].max() >= box[k]:
-                raise DomainError(f"centre coordinate {k} outside [0, {box[k]:g}) along a periodic axis")
-    # Cell list: cells at least `reach` wide, so neighbours lie in the 27 adjacent cells.
-    lo = np.where(per, 0.0, X.min(axis=0))
-    ext = np.where(per, box, X.max(axis=0) - lo + 1e-12)
-    nc = np.maximum(1, np.floor(ext / reach).astype(np.int64))
-    nc = np.where(per, np.maximum(nc, 3), nc)  # >= 3 so periodic shifts never double count
-    width = ext / nc
-    cell = np.minimum((np.floor((X - lo) / width)).astype(np.int64), nc - 1)
-    cid = (cell[:, 0] * nc[1] + cell[:, 1]) * nc[2] + cell[:, 2]
-    order = np.argsort(cid, kind="stable")
-    starts = np.searchsorted(cid[order], np.arange(nc.prod() + 1))
-    ia, ib = [], []
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            for dz in (-1, 0, 1):
-                d = np.array([dx, dy, dz])
-                nb = cell + d
-                ok = np.ones(m, bool)
-                for k in range(3):
-                    if per[k]:
-                        nb[:, k] %= nc[k]
-                    else:
-                        ok &= (nb[:, k] >= 0) & (nb[:, k] < nc[k])
-                idx = np.flatnonzero(ok)
-                nid = (nb[idx, 0] * nc[1] + nb[idx, 1]) * nc[2] + nb[idx, 2]
-                cnt = starts[nid + 1] - starts[nid]
-                src = np.repeat(idx, cnt)
-                off = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-                dst = order[np.repeat(starts[nid], cnt) + off]
-                keep = src < dst
-                ia.append(src[keep])
-                ib.append(dst[keep])
-    ia = np.concatenate(ia)
-    ib = np.concatenate(ib)
-    pair = np.unique(ia * m + ib)  # a pair may be seen from several shifts in tiny boxes
-    ia, ib = pair // m, pair % m
-    dX = X[ib] - X[ia]
-    for k in range(3):
-        if per[k]:
-            dX[:, k] -= box[k] * np.round(dX[:, k] / box[k])
-    gap = np.sqrt(np.einsum("ij,ij->i", dX, dX)) - R[ia] - R[ib]
-    xi = 2.0 * R[ia] * R[ib] / (R[ia] + R[ib])
-    lim = cut_fn(xi) if cut_fn is not None else np.full(xi.shape, cut_max)
-    keep = gap <= lim
-    ia, ib, gap, xi = ia[keep], ib[keep], np.maximum(gap[keep], 0.0), xi[keep]
-    return make_network(ia, ib, m, S=gap, xi=xi, conductance=conductance, box=box,
-                        periodic=tuple(per))
+        return getattr(packing, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
