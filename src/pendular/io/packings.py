@@ -1,329 +1,654 @@
-"""Bead packings in and out: CSV, LAMMPS/LIGGGHTS dumps, and prepared beds (netCDF).
+"""Bead packings in: CSV tables, LAMMPS/LIGGGHTS text dumps, prepared beds; CSV out.
 
-Imported packings are shifted so the box starts at the origin and checked:
-finite positive radii, no bead larger than the box, no overlaps beyond
-``max_overlap`` (relative to the smaller radius; soft-sphere DEM packings
-overlap slightly, rigid ones should not). Lengths are in the file's unit
-divided by ``length_unit`` (default 1: the file is already in R0).
+Every source ends in a :class:`Packing` in R0 units (docs/SPEC.md: R0 = the
+largest bead radius R+): centres shifted so the box starts at the origin,
+wrapped into the box along periodic axes, and checked (finite centres,
+positive radii, a periodic box larger than a bead, overlaps within
+``overlap_tolerance`` of the smaller radius). ``length_unit=None`` divides all
+lengths by the largest radius in the file; a number is the file's length per
+R0 (e.g. 1e-3 for a dump in metres of beads with R0 = 1 mm).
+
+Overlaps: soft-sphere DEM packings overlap a little at every contact (a
+settled LIGGGHTS pour: median 0.3 %, largest ~2 % of the radius). Overlaps up
+to ``overlap_tolerance`` (default 5 %) are contacts, gap 0, for the network
+builders; a larger one is an error naming the two beads (ids from the file,
+and their lines), the overlap and the limit.
+
+Every problem with the input is one :class:`~pendular.errors.DomainError`
+line naming the file and, where it applies, the line number
+("pour.dump, line 2051: radius = -0.0009 (bead id 2040) must be > 0");
+problems with the options (unknown format, length_unit <= 0) and unreadable
+files are :class:`~pendular.errors.ConfigError`.
+
+The prepared-bed netCDF (``write_prepared``, ``read_prepared``/``read_bed``,
+``packing_of``) lives in :mod:`pendular.io.beds`; the old names here still work.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
+import math
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from pendular.errors import ConfigError, DomainError
 
-if TYPE_CHECKING:  # pragma: no cover
-    from pendular.particles.prepare import PreparedBed
+__all__ = ["Packing", "read_packing", "detect_format", "check_packing", "read_csv", "read_lammps_dump",
+           "write_csv", "FORMATS", "write_prepared", "read_prepared", "read_bed", "packing_of"]
+
+#: accepted values of ``format``
+FORMATS = ("auto", "csv", "lammps", "bed")
+
+_LAMMPS_SUFFIXES = (".dump", ".lammpstrj", ".lammps", ".liggghts", ".lmp", ".atom")
+_BED_SUFFIXES = (".nc", ".h5", ".hdf5", ".nc4")
+_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Packing:
-    """Centres (n, 3) and radii (n,) in R0, box (3,) lengths from the origin, periodic (3 bools)."""
+    """Beads in R0 units: centres (n, 3) in [0, box) along periodic axes, radii (n,), box (3,) lengths
+    from the origin, periodic (3 bools).
+
+    R0: the length, in the file's unit, that became 1 (e.g. 0.001 for a dump in
+    metres of beads whose largest radius is 1 mm; 1.0 for files already in R0).
+    source: the file it came from ("" if built in memory). ids: int64 (n,) bead
+    ids from the file (LAMMPS ``id``, a CSV ``id`` column) or 0..n-1.
+    """
 
     centres: np.ndarray
     radii: np.ndarray
     box: np.ndarray
     periodic: tuple[bool, bool, bool]
+    R0: float = 1.0
+    source: str = ""
+    ids: np.ndarray | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))
+        if self.ids is None:
+            object.__setattr__(self, "ids", np.arange(np.asarray(self.radii).size, dtype=np.int64))
 
     @property
     def n_beads(self) -> int:
         return self.radii.size
 
 
+# ---------------------------------------------------------------- messages, text, numbers
+
+def _where(src: str, line: int | None) -> str:
+    return f"{src}, line {line}" if line else src
+
+
+def _err(src: str, line: int | None, msg: str) -> DomainError:
+    return DomainError(f"{_where(src, line)}: {msg}")
+
+
+def _read_lines(path: Path, what: str) -> list[str]:
+    """The file's lines as text; one error line for unreadable files and non-UTF-8 bytes."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise _err(str(path), line, f"byte 0x{data[exc.start]:02x} at column {col} is not UTF-8 text "
+                                    f"(a binary file? a {what} must be text)") from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    k = text.find("\x00")
+    if k >= 0:
+        raise _err(str(path), text.count("\n", 0, k) + 1, f"NUL byte: a binary file, not a {what}")
+    return text.splitlines()
+
+
+def _numbers(rows: list[list[str]], lines: Sequence[int], cols: Sequence[int], names: Sequence[str],
+             src: str) -> np.ndarray:
+    """float64 (len(rows), len(cols)) from the given columns; one error naming the line and column."""
+    flat = [row[c] for row in rows for c in cols]
+    try:
+        return np.array(flat, dtype=np.float64).reshape(len(rows), len(cols))
+    except ValueError:
+        pass
+    for row, ln in zip(rows, lines):
+        for c in cols:
+            try:
+                float(row[c])
+            except ValueError:
+                raise _err(src, ln, f"{names[c]} = {row[c]!r} is not a number") from None
+    raise _err(src, None, "a value is not a number")  # pragma: no cover - the loop finds it
+
+
+def _integers(values: np.ndarray, lines: Sequence[int], name: str, src: str) -> np.ndarray:
+    bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values)) | (np.abs(values) > 2.0 ** 62))
+    if bad.size:
+        k = int(bad[0])
+        raise _err(src, lines[k], f"{name} = {float(values[k])!r} is not an integer")
+    return values.astype(np.int64)
+
+
+# ---------------------------------------------------------------- the common check
+
 def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, periodic: Sequence[bool], *,
-                  max_overlap: float = 1e-2, source: str = "packing") -> None:
-    """Raise DomainError naming the first problem: bad radii, a box smaller than a bead, overlaps."""
+                  max_overlap: float = 0.05, source: str = "packing", ids: np.ndarray | None = None,
+                  lines: Sequence[int] | None = None) -> dict[str, float]:
+    """Raise DomainError naming the first problem: bad centres or radii, a periodic box smaller than a bead,
+    an overlap beyond ``max_overlap`` x the smaller radius (the pair named by ``ids`` and ``lines``).
+
+    Lengths in any one unit; centres may lie anywhere (periodic axes use the
+    minimum image). Returns the overlap statistics of the pairs in contact:
+    ``n_beads``, ``n_overlaps`` (pairs with a negative gap), ``median_overlap``,
+    ``max_overlap`` (relative to the smaller radius, 0 if none).
+    """
+    centres = np.asarray(centres, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
+    box = np.asarray(box, dtype=np.float64).reshape(3)
     n = radii.size
+    ids = np.arange(n) if ids is None else np.asarray(ids)
+
+    def who(k: int) -> str:
+        s = f"bead id {int(ids[k])}"
+        return s + (f" (line {lines[k]})" if lines is not None else "")
+
     if centres.shape != (n, 3):
         raise DomainError(f"{source}: centres have shape {centres.shape}, expected ({n}, 3)")
     if n == 0:
         raise DomainError(f"{source}: no beads")
-    if not (np.isfinite(centres).all() and np.isfinite(radii).all()):
-        raise DomainError(f"{source}: non-finite centre or radius")
-    if radii.min() <= 0:
-        k = int(np.argmin(radii))
-        raise DomainError(f"{source}: bead {k} has radius {float(radii[k]):g} <= 0")
+    bad = np.flatnonzero(~np.isfinite(centres).all(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise _err(source, None if lines is None else lines[k],
+                   f"centre {tuple(float(v) for v in centres[k])} of {who(k)} is not finite")
+    bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
+    if bad.size:
+        k = int(bad[0])
+        raise _err(source, None if lines is None else lines[k], f"radius = {float(radii[k]):g} of {who(k)} "
+                   "must be finite and > 0")
+    if not (np.isfinite(max_overlap) and 0 <= max_overlap < 1):
+        raise ConfigError(f"overlap_tolerance = {max_overlap!r} is outside the allowed range [0, 1) "
+                          "(a fraction of the smaller radius)")
     d = 2 * float(radii.max())
     for ax, name in enumerate("xyz"):
-        if periodic[ax] and not box[ax] > d:
+        if periodic[ax] and not (np.isfinite(box[ax]) and box[ax] > d):
             raise DomainError(f"{source}: periodic box length L{name} = {box[ax]:g} is smaller than a bead "
                               f"(largest diameter {d:g})")
-    from scipy.spatial import cKDTree
+    from pendular.network.packing import candidate_pairs
 
-    # non-periodic axes get a box so large that no image can be near
-    span = centres.max(0) - centres.min(0)
-    boxsize = np.where(periodic, box, 2 * (span + 2 * d) + 1.0)
-    pos = np.mod(centres - np.where(periodic, 0.0, centres.min(0) - d), boxsize)
-    tree = cKDTree(pos, boxsize=boxsize)
-    pairs = tree.query_pairs(d, output_type="ndarray")
-    if pairs.size == 0:
-        return
-    a, b = pairs[:, 0], pairs[:, 1]
-    dv = pos[b] - pos[a]
-    dv -= boxsize * np.round(dv / boxsize)
-    ov = (radii[a] + radii[b] - np.linalg.norm(dv, axis=1)) / np.minimum(radii[a], radii[b])
+    per = np.array([bool(p) for p in periodic])
+    X = centres.copy()
+    for ax in range(3):
+        if per[ax]:
+            X[:, ax] = np.mod(X[:, ax], box[ax])
+    a, b = candidate_pairs(X, box, per, d)
+    stats = {"n_beads": float(n), "n_overlaps": 0.0, "median_overlap": 0.0, "max_overlap": 0.0}
+    if a.size == 0:
+        return stats
+    dv = X[b] - X[a]
+    for ax in range(3):
+        if per[ax]:
+            dv[:, ax] -= box[ax] * np.round(dv[:, ax] / box[ax])
+    ov = (radii[a] + radii[b] - np.sqrt(np.einsum("ij,ij->i", dv, dv))) / np.minimum(radii[a], radii[b])
+    pos = ov[ov > 0]
+    if pos.size:
+        stats.update(n_overlaps=float(pos.size), median_overlap=float(np.median(pos)),
+                     max_overlap=float(pos.max()))
     k = int(np.argmax(ov))
     if ov[k] > max_overlap:
-        bad = int((ov > max_overlap).sum())
-        raise DomainError(f"{source}: beads {a[k]} and {b[k]} overlap by {ov[k]:.3g} of the smaller radius "
-                          f"(allowed max_overlap = {max_overlap:g}; {bad} pair(s) over the limit)")
+        nbad = int((ov > max_overlap).sum())
+        raise DomainError(f"{source}: {who(a[k])} and {who(b[k])} overlap by {ov[k]:.4g} of the smaller radius "
+                          f"({100 * ov[k]:.3g} %); allowed overlap_tolerance = {max_overlap:g} "
+                          f"({100 * max_overlap:g} %); {nbad} pair(s) over the limit")
+    return stats
 
 
-def _finish(centres, radii, lo, box, periodic, max_overlap, source, length_unit) -> Packing:
-    if not length_unit > 0:
-        raise DomainError(f"length_unit = {length_unit!r} must be > 0")
-    centres = (np.asarray(centres, float) - np.asarray(lo, float)) / length_unit
-    radii = np.asarray(radii, float) / length_unit
-    box = np.asarray(box, float) / length_unit
+def _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src, length_unit) -> Packing:
+    """Wrap periodic axes, shift to the origin, scale to R0, check; the Packing."""
+    centres = np.asarray(centres, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
     periodic = tuple(bool(p) for p in periodic)
+    _check_beads(centres, radii, ids, lines, src)   # per-bead checks first: they name the line
+    if length_unit is None:
+        R0 = float(radii.max())
+    else:
+        try:
+            R0 = float(length_unit)
+        except (TypeError, ValueError):
+            raise ConfigError(f"length_unit = {length_unit!r} must be a number (the file's length per R0) "
+                              "or None (the largest radius)") from None
+        if not (math.isfinite(R0) and R0 > 0):
+            raise ConfigError(f"length_unit = {length_unit!r} is outside the allowed range (0, inf) "
+                              "(the file's length per R0; None = the largest radius)")
+    lo = np.asarray(lo, dtype=np.float64)
+    L = np.asarray(L, dtype=np.float64)
+    for ax, name in enumerate("xyz"):
+        if periodic[ax] and not (math.isfinite(L[ax]) and L[ax] > 0):
+            raise DomainError(f"{src}: periodic box length L{name} = {L[ax]:g} must be > 0")
+    c = centres - lo
     for ax in range(3):
         if periodic[ax]:
-            centres[:, ax] = np.mod(centres[:, ax], box[ax])
-    check_packing(centres, radii, box, periodic, max_overlap=max_overlap, source=source)
-    return Packing(centres, radii, box, periodic)
+            c[:, ax] = np.mod(c[:, ax], L[ax])
+    c = c / R0
+    box = L / R0
+    for ax in range(3):
+        if periodic[ax]:
+            col = c[:, ax]
+            col[col >= box[ax]] -= box[ax]     # np.mod of a tiny negative can round to L itself
+            col[col < 0] = 0.0
+    r = radii / R0
+    check_packing(c, r, box, periodic, max_overlap=overlap_tolerance, source=src, ids=ids, lines=lines)
+    return Packing(c, r, box, periodic, R0=R0, source=src, ids=np.asarray(ids, dtype=np.int64))
 
 
-def _box_from(box, periodic, centres, radii):
-    """Given box (3,) lengths, or (2, 3) [lo, hi], or None (the beads' bounding box)."""
+def _check_beads(centres, radii, ids, lines, src) -> None:
+    if radii.size == 0:
+        raise DomainError(f"{src}: no beads")
+    bad = np.flatnonzero(~np.isfinite(centres).all(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise _err(src, lines[k], f"centre ({', '.join(f'{v:g}' for v in centres[k])}) of bead id {int(ids[k])} "
+                                  "is not finite")
+    bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
+    if bad.size:
+        k = int(bad[0])
+        raise _err(src, lines[k], f"radius = {float(radii[k]):g} (bead id {int(ids[k])}) must be finite and > 0")
+    order = np.argsort(ids, kind="stable")
+    dup = np.flatnonzero(np.diff(ids[order]) == 0)
+    if dup.size:
+        k1, k2 = int(order[dup[0]]), int(order[dup[0] + 1])
+        raise _err(src, lines[k2], f"bead id {int(ids[k2])} repeats the id of line {lines[k1]}")
+
+
+def _box_from(box, periodic, centres, radii, src):
+    """Given box (3,) lengths from the origin, or (2, 3) [lo, hi], or None (the beads' bounding box)."""
     if box is None:
+        if any(periodic):
+            raise ConfigError(f"{src}: periodic axes need a box: pass box=(Lx, Ly, Lz) or "
+                              "((xlo, ylo, zlo), (xhi, yhi, zhi)) in the file's length unit")
         lo = (centres - radii[:, None]).min(0)
         hi = (centres + radii[:, None]).max(0)
-        if any(periodic):
-            raise DomainError("periodic axes need a box: pass box=(Lx, Ly, Lz) or ((xlo, ylo, zlo), (xhi, yhi, zhi))")
         return lo, hi - lo
-    b = np.asarray(box, float)
+    try:
+        b = np.asarray(box, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"box = {box!r}: give (Lx, Ly, Lz) or ((xlo, ylo, zlo), (xhi, yhi, zhi))") from None
     if b.shape == (3,):
-        return np.zeros(3), b
-    if b.shape == (2, 3):
-        return b[0], b[1] - b[0]
-    raise DomainError(f"box has shape {b.shape}; give (Lx, Ly, Lz) or ((xlo, ylo, zlo), (xhi, yhi, zhi))")
+        lo, L = np.zeros(3), b
+    elif b.shape == (2, 3):
+        lo, L = b[0], b[1] - b[0]
+    else:
+        raise ConfigError(f"box has shape {b.shape}; give (Lx, Ly, Lz) or ((xlo, ylo, zlo), (xhi, yhi, zhi))")
+    if not (np.isfinite(L).all() and (L > 0).all()):
+        raise ConfigError(f"box = {box!r}: the lengths must be finite and > 0")
+    return lo, L
 
 
-def read_csv(path: str | Path, *, box=None, periodic=(True, True, False), max_overlap: float = 1e-2,
-             length_unit: float = 1.0) -> Packing:
+def _periodic_arg(periodic) -> tuple[bool, bool, bool] | None:
+    if periodic is None:
+        return None
+    try:
+        p = tuple(bool(v) for v in periodic)
+    except TypeError:
+        raise ConfigError(f"periodic = {periodic!r}: give three booleans (x, y, z)") from None
+    if len(p) != 3:
+        raise ConfigError(f"periodic = {periodic!r}: give three booleans (x, y, z)")
+    return p
+
+
+def _frame_arg(frame) -> int:
+    if isinstance(frame, bool) or int(frame) != frame:
+        raise ConfigError(f"frame = {frame!r} must be an integer (0 = first, -1 = last)")
+    return int(frame)
+
+
+# ---------------------------------------------------------------- CSV
+
+_RADIUS_NAMES = (("r", 1.0), ("radius", 1.0), ("rad", 1.0), ("diameter", 0.5), ("d", 0.5), ("diam", 0.5))
+_BOX_COMMENT = re.compile(r"^#\s*box\s+(\S+)\s+(\S+)\s+(\S+)\s+periodic\s+([01])\s+([01])\s+([01])")
+
+
+def read_csv(path: str | Path, *, box=None, periodic=None, length_unit=None,
+             overlap_tolerance: float = 0.05) -> Packing:
     """Read centres and radii (and the box, if written by :func:`write_csv`) from a CSV file.
 
-    Columns x, y, z and r (or radius, or diameter/d) named in a header line
-    (any order, extra columns ignored, comma/whitespace separated); without
-    a header the first four columns are x, y, z, r. box: (3,) lengths from
-    the origin or (2, 3) [lo, hi]; None only for a non-periodic packing
-    (bounding box).
+    Columns x, y, z and r (or radius, diameter, d) named in a header line (any
+    order, extra columns ignored and may hold text, an ``id`` column gives the
+    bead ids); comma, semicolon or whitespace separated; lines starting with
+    ``#`` are comments; without a header the first four columns are x, y, z, r.
+    box: (3,) lengths from the origin or (2, 3) [lo, hi] in the file's unit;
+    None: the ``# box ... periodic ...`` comment of :func:`write_csv`, else the
+    beads' bounding box (not periodic). periodic: three booleans; None: from
+    the comment, else (True, True, False) when a box is given, else all False.
     """
     path = Path(path)
+    src = str(path)
+    periodic = _periodic_arg(periodic)
+    raw = _read_lines(path, "packing file")
+    file_box = file_per = None
+    for k, ln in enumerate(raw):
+        m = _BOX_COMMENT.match(ln.strip())
+        if m:
+            try:
+                file_box = np.array([float(v) for v in m.groups()[:3]])
+            except ValueError:
+                raise _err(src, k + 1, f"box comment {ln.strip()!r} has a length that is not a number") from None
+            file_per = tuple(v == "1" for v in m.groups()[3:])
+            break
+    content = [(k + 1, ln) for k, ln in enumerate(raw) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not content:
+        raise DomainError(f"{src}: empty packing file (no header and no data rows)")
+    first = content[0][1]
+    sep = "," if "," in first else (";" if ";" in first else None)
+
+    def split(ln: str) -> list[str]:
+        return [t.strip().strip('"').strip("'") for t in ln.split(sep)]
+
+    tokens0 = split(first)
     try:
-        raw = path.read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"cannot read packing file {str(path)!r}: {exc}") from exc
-    lines = [ln for ln in raw if ln.strip() and not ln.lstrip().startswith("#")]
-    if box is None:
-        # the comment line written by write_csv carries box and periodicity
-        for ln in raw:
-            t = ln.lstrip("# ").split()
-            if ln.lstrip().startswith("#") and len(t) >= 8 and t[0] == "box" and t[4] == "periodic":
-                box = np.array([float(v) for v in t[1:4]])
-                periodic = tuple(bool(int(v)) for v in t[5:8])
-                break
-    if not lines:
-        raise DomainError(f"{path}: empty packing file")
-    sep = "," if "," in lines[0] else None
-    first = [t.strip().lower() for t in (lines[0].split(sep))]
-    try:
-        [float(t) for t in first]
+        [float(t) for t in tokens0]
         header = None
     except ValueError:
-        header = first
-    rows = lines[1:] if header else lines
-    try:
-        data = np.array([[float(t) for t in ln.split(sep)] for ln in rows], float)
-    except ValueError as exc:
-        raise DomainError(f"{path}: non-numeric value in the data ({exc})") from exc
-    if data.ndim != 2 or data.shape[0] == 0:
-        raise DomainError(f"{path}: no data rows")
+        header = [t.lower() for t in tokens0]
+    head_line = content[0][0]
+    body = content[1:] if header is not None else content
+    if not body:
+        raise _err(src, head_line, "a header but no data rows")
+    rows = [split(ln) for _, ln in body]
+    lines = [k for k, _ in body]
+    ncol = len(header) if header is not None else len(rows[0])
+    for row, ln in zip(rows, lines):
+        if len(row) != ncol:
+            ref = f"the header on line {head_line}" if header is not None else f"line {lines[0]}"
+            raise _err(src, ln, f"{len(row)} values, but {ref} has {ncol} columns")
     if header is None:
-        if data.shape[1] < 4:
-            raise DomainError(f"{path}: {data.shape[1]} columns without a header; expected x, y, z, r")
-        cols = {"x": 0, "y": 1, "z": 2, "r": 3}
-        scale_r = 1.0
+        if ncol < 4:
+            raise _err(src, lines[0], f"{ncol} columns without a header; expected x, y, z, r (or a header line)")
+        names = ["x", "y", "z", "r"] + [f"column {c + 1}" for c in range(4, ncol)]
+        cols, scale_r, id_col = {"x": 0, "y": 1, "z": 2, "r": 3}, 1.0, None
     else:
-        cols, scale_r = _pick_columns(header, str(path))
-    centres = data[:, [cols["x"], cols["y"], cols["z"]]]
-    radii = data[:, cols["r"]] * scale_r
-    lo, L = _box_from(box, periodic, centres, radii)
-    return _finish(centres, radii, lo, L, periodic, max_overlap, str(path), length_unit)
+        names = header
+        cols, scale_r, id_col = _pick_columns(header, src, head_line)
+    use = [cols["x"], cols["y"], cols["z"], cols["r"]] + ([id_col] if id_col is not None else [])
+    data = _numbers(rows, lines, use, names, src)
+    centres = data[:, :3]
+    radii = data[:, 3] * scale_r
+    ids = (_integers(data[:, 4], lines, "id", src) if id_col is not None
+           else np.arange(len(rows), dtype=np.int64))
+    _check_beads(centres, radii, ids, lines, src)
+    if box is None and file_box is not None:
+        box = file_box
+        if periodic is None:
+            periodic = file_per
+    if periodic is None:
+        periodic = (True, True, False) if box is not None else (False, False, False)
+    lo, L = _box_from(box, periodic, centres, radii, src)
+    return _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src, length_unit)
 
 
-def _pick_columns(names: list[str], source: str) -> tuple[dict[str, int], float]:
-    idx = {n: k for k, n in enumerate(names)}
+def _pick_columns(names: list[str], src: str, line: int) -> tuple[dict[str, int], float, int | None]:
+    seen: dict[str, int] = {}
+    for k, n in enumerate(names):
+        if n in seen and n in ("x", "y", "z", "id") + tuple(nm for nm, _ in _RADIUS_NAMES):
+            raise _err(src, line, f"column {n!r} appears twice (columns {seen[n] + 1} and {k + 1})")
+        seen.setdefault(n, k)
     out: dict[str, int] = {}
     for c in ("x", "y", "z"):
-        if c not in idx:
-            raise DomainError(f"{source}: missing column {c!r} (columns: {', '.join(names)})")
-        out[c] = idx[c]
-    for name, scale in (("r", 1.0), ("radius", 1.0), ("diameter", 0.5), ("d", 0.5)):
-        if name in idx:
-            out["r"] = idx[name]
-            return out, scale
-    raise DomainError(f"{source}: missing column 'radius' (or r, diameter, d) (columns: {', '.join(names)})")
-
-
-def read_lammps_dump(path: str | Path, *, box=None, frame: int = -1, max_overlap: float = 1e-2,
-                     length_unit: float = 1.0) -> Packing:
-    """Read one frame of a LAMMPS/LIGGGHTS text dump (``ITEM: ATOMS id type x y z radius ...``).
-
-    Coordinates x y z (or unwrapped xu yu zu, or scaled xs ys zs) and radius
-    (or diameter) are required. The box and its periodicity come from
-    ``ITEM: BOX BOUNDS`` (``pp`` = periodic) unless ``box`` is given (then
-    periodic in x and y). Triclinic boxes are refused. frame: index of the
-    frame (-1 = last). Atoms are sorted by id.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"cannot read dump file {str(path)!r}: {exc}") from exc
-    starts = [k for k, ln in enumerate(text) if ln.startswith("ITEM: TIMESTEP")]
-    if not starts:
-        raise DomainError(f"{path}: not a LAMMPS dump (no 'ITEM: TIMESTEP' line)")
-    try:
-        s = starts[frame]
-    except IndexError:
-        raise DomainError(f"{path}: frame = {frame} but the dump has {len(starts)} frame(s)") from None
-    end = starts[starts.index(s) + 1] if starts.index(s) + 1 < len(starts) else len(text)
-    block = text[s:end]
-    try:
-        k_n = next(k for k, ln in enumerate(block) if ln.startswith("ITEM: NUMBER OF ATOMS"))
-        n = int(block[k_n + 1])
-        k_b = next(k for k, ln in enumerate(block) if ln.startswith("ITEM: BOX BOUNDS"))
-        k_a = next(k for k, ln in enumerate(block) if ln.startswith("ITEM: ATOMS"))
-    except (StopIteration, ValueError, IndexError):
-        raise DomainError(f"{path}: frame lacks NUMBER OF ATOMS, BOX BOUNDS or ATOMS items") from None
-    flags = block[k_b].split()[3:]
-    if any(f in ("xy", "xz", "yz") for f in flags):
-        raise DomainError(f"{path}: triclinic boxes are not supported ({block[k_b]!r})")
-    bounds = np.array([[float(t) for t in block[k_b + 1 + a].split()[:2]] for a in range(3)])
-    pbc = tuple(f == "pp" for f in (flags + ["ff"] * 3)[:3])
-    names = block[k_a].split()[2:]
-    rows = block[k_a + 1:k_a + 1 + n]
-    if len(rows) != n:
-        raise DomainError(f"{path}: NUMBER OF ATOMS = {n} but {len(rows)} atom lines follow")
-    data = np.array([[float(t) for t in ln.split()] for ln in rows], float)
-    if data.shape[1] != len(names):
-        raise DomainError(f"{path}: {data.shape[1]} values per atom but {len(names)} column names")
-    idx = {nm: k for k, nm in enumerate(names)}
-    xyz = None
-    for cand, scaled in ((("x", "y", "z"), False), (("xu", "yu", "zu"), False), (("xs", "ys", "zs"), True)):
-        if all(c in idx for c in cand):
-            xyz = data[:, [idx[c] for c in cand]]
-            if scaled:
-                xyz = bounds[:, 0] + xyz * (bounds[:, 1] - bounds[:, 0])
-            break
-    if xyz is None:
-        raise DomainError(f"{path}: missing coordinate columns x y z (or xu yu zu, xs ys zs); "
-                          f"columns: {' '.join(names)}")
-    if "radius" in idx:
-        radii = data[:, idx["radius"]]
-    elif "diameter" in idx:
-        radii = 0.5 * data[:, idx["diameter"]]
-    else:
-        raise DomainError(f"{path}: missing column 'radius' (or 'diameter'); columns: {' '.join(names)}")
-    if "id" in idx:
-        order = np.argsort(data[:, idx["id"]], kind="stable")
-        xyz, radii = xyz[order], radii[order]
-    if box is None:
-        lo, L, periodic = bounds[:, 0], bounds[:, 1] - bounds[:, 0], pbc
-    else:
-        periodic = (True, True, False)
-        lo, L = _box_from(box, periodic, xyz, radii)
-    return _finish(xyz, radii, lo, L, periodic, max_overlap, str(path), length_unit)
+        if c not in seen:
+            raise _err(src, line, f"missing column {c!r} (columns: {', '.join(names)})")
+        out[c] = seen[c]
+    for name, scale in _RADIUS_NAMES:
+        if name in seen:
+            out["r"] = seen[name]
+            return out, scale, seen.get("id")
+    raise _err(src, line, f"missing column 'radius' (or r, diameter, d) (columns: {', '.join(names)})")
 
 
 def write_csv(packing: Packing, path: str | Path) -> None:
-    """Write ``x,y,z,radius`` with a comment line giving the box and periodicity."""
-    with open(path, "w") as fh:
-        fh.write(f"# box {' '.join(f'{v:.17g}' for v in packing.box)} periodic "
-                 f"{' '.join(str(int(p)) for p in packing.periodic)} (lengths in R0)\n")
-        fh.write("x,y,z,radius\n")
-        for (x, y, z), r in zip(packing.centres, packing.radii):
-            fh.write(f"{x:.17g},{y:.17g},{z:.17g},{r:.17g}\n")
+    """Write ``id,x,y,z,radius`` (R0 units) with comment lines giving the box, periodicity and R0 (atomic)."""
+    from pendular.io.atomic import write_bytes_atomic
+
+    out = [f"# box {' '.join(f'{v:.17g}' for v in packing.box)} periodic "
+           f"{' '.join(str(int(p)) for p in packing.periodic)} (lengths in R0)",
+           f"# R0 = {packing.R0:.17g} (length unit of the source {packing.source or '-'} per R0)",
+           "id,x,y,z,radius"]
+    for i, (x, y, z), r in zip(packing.ids, packing.centres, packing.radii):
+        out.append(f"{int(i)},{x:.17g},{y:.17g},{z:.17g},{r:.17g}")
+    write_bytes_atomic(path, ("\n".join(out) + "\n").encode())
 
 
-def _attr(v):
-    if isinstance(v, bool):
-        return int(v)
-    if v is None:
-        return "none"
-    return v
+# ---------------------------------------------------------------- LAMMPS / LIGGGHTS dumps
+
+_COORDS = ((("x", "y", "z"), False), (("xu", "yu", "zu"), False), (("xs", "ys", "zs"), True),
+           (("xsu", "ysu", "zsu"), True))
+_FLAG = re.compile(r"^(pp|[fsm][fsm])$")
 
 
-def write_prepared(bed: "PreparedBed", path: str | Path) -> None:
-    """Write a prepared bed to netCDF (h5netcdf): beads, bridges, contacts, units and config in attributes."""
-    import xarray as xr
+def read_lammps_dump(path: str | Path, *, frame: int = -1, box=None, periodic=None, length_unit=None,
+                     overlap_tolerance: float = 0.05) -> Packing:
+    """Read one frame of a LAMMPS/LIGGGHTS text dump (``ITEM: ATOMS id type x y z radius ...``).
 
-    from pendular import __version__
+    Columns: coordinates x y z (or unwrapped xu yu zu, or scaled xs ys zs /
+    xsu ysu zsu) and radius (or diameter) are required, ``id`` optional (bead
+    ids; atoms are sorted by id), any other columns (type, vx, fx, omegax, ...)
+    are ignored. The box and its periodicity come from ``ITEM: BOX BOUNDS``
+    (``pp`` = periodic; ``ff``, ``fm``, ``ss``, ``sm``, ... = open) unless
+    ``box`` / ``periodic`` are given. Triclinic boxes are refused. Beads
+    outside a periodic box are wrapped. frame: index of the frame (0 = first,
+    -1 = last). Items other than TIMESTEP, NUMBER OF ATOMS, BOX BOUNDS and
+    ATOMS (UNITS, TIME, ...) are skipped.
+    """
+    path = Path(path)
+    src = str(path)
+    frame = _frame_arg(frame)
+    periodic = _periodic_arg(periodic)
+    text = _read_lines(path, "dump file")
+    starts = [k for k, ln in enumerate(text) if ln.startswith("ITEM: TIMESTEP")]
+    if not starts:
+        filled = [k for k, ln in enumerate(text) if ln.strip()]
+        if not filled:
+            raise DomainError(f"{src}: empty dump file")
+        raise _err(src, filled[0] + 1, f"not a LAMMPS dump: no 'ITEM: TIMESTEP' line (this line reads "
+                                       f"{text[filled[0]][:60]!r})")
+    for k in range(starts[0]):
+        if text[k].strip():
+            if not text[k].startswith("ITEM:"):
+                raise _err(src, k + 1, f"not a LAMMPS dump: {text[k][:60]!r} before the first 'ITEM: TIMESTEP'")
+            break
+    nfr = len(starts)
+    if not -nfr <= frame < nfr:
+        raise DomainError(f"{src}: frame = {frame} but the dump has {nfr} frame(s) "
+                          f"(0..{nfr - 1}, or -1 for the last)")
+    fi = frame % nfr
+    s, e = starts[fi], (starts[fi + 1] if fi + 1 < nfr else len(text))
+    hint = " (a truncated last frame? pass frame=-2 for the one before)" if fi == nfr - 1 and nfr > 1 else ""
+    n = None
+    bounds = flags = None
+    atoms = None
+    k = s
+    while k < e:
+        ln = text[k]
+        if not ln.strip():
+            k += 1
+            continue
+        if not ln.startswith("ITEM:"):
+            raise _err(src, k + 1, f"expected an 'ITEM:' line, got {ln[:60]!r}" + hint)
+        item = ln[5:].strip()
+        if item.startswith("TIMESTEP"):
+            if k + 1 >= e or not text[k + 1].strip().lstrip("-").isdigit():
+                raise _err(src, k + 2, "the TIMESTEP value must be an integer" + hint)
+            k += 2
+        elif item.startswith("NUMBER OF ATOMS"):
+            v = text[k + 1].strip() if k + 1 < e else ""
+            if not v.isdigit():
+                raise _err(src, k + 2, f"NUMBER OF ATOMS = {v!r} must be a non-negative integer" + hint)
+            n = int(v)
+            if n == 0:
+                raise _err(src, k + 2, "NUMBER OF ATOMS = 0: the frame has no beads")
+            k += 2
+        elif item.startswith("BOX BOUNDS"):
+            flags, bounds = _box_bounds(text, k, e, src, hint)
+            k += 4
+        elif item.startswith("ATOMS"):
+            if n is None:
+                raise _err(src, k + 1, "ITEM: ATOMS before ITEM: NUMBER OF ATOMS")
+            names = item.split()[1:]
+            if not names:
+                raise _err(src, k + 1, "ITEM: ATOMS names no columns (expected e.g. 'id type x y z radius')")
+            rows_at = []
+            j = k + 1
+            while j < e and len(rows_at) < n and not text[j].startswith("ITEM:"):
+                rows_at.append(j)
+                j += 1
+            if len(rows_at) < n:
+                raise _err(src, k + 1, f"NUMBER OF ATOMS = {n} but only {len(rows_at)} atom lines follow" + hint)
+            atoms = (k + 1, names, rows_at)
+            k = j
+        else:   # UNITS, TIME, or anything newer: skip its value lines
+            k += 1
+            while k < e and not text[k].startswith("ITEM:"):
+                k += 1
+    if n is None or bounds is None or atoms is None:
+        miss = [nm for nm, v in (("NUMBER OF ATOMS", n), ("BOX BOUNDS", bounds), ("ATOMS", atoms)) if v is None]
+        raise _err(src, s + 1, f"the frame starting here lacks ITEM: {', '.join(miss)}" + hint)
+    head, names, rows_at = atoms
+    rows = [text[j].split() for j in rows_at]
+    lines = [j + 1 for j in rows_at]
+    for row, ln in zip(rows, lines):
+        if len(row) != len(names):
+            raise _err(src, ln, f"{len(row)} values, but ITEM: ATOMS on line {head} names {len(names)} columns")
+    idx: dict[str, int] = {}
+    for c, nm in enumerate(names):
+        idx.setdefault(nm, c)
+    coord = next(((cand, scaled) for cand, scaled in _COORDS if all(c in idx for c in cand)), None)
+    if coord is None:
+        raise _err(src, head, "missing coordinate columns x y z (or xu yu zu, xs ys zs); "
+                              f"columns: {' '.join(names)}")
+    if "radius" in idx:
+        rcol, rscale = idx["radius"], 1.0
+    elif "diameter" in idx:
+        rcol, rscale = idx["diameter"], 0.5
+    else:
+        raise _err(src, head, f"missing column 'radius' (or 'diameter'); columns: {' '.join(names)}")
+    use = [idx[c] for c in coord[0]] + [rcol] + ([idx["id"]] if "id" in idx else [])
+    data = _numbers(rows, lines, use, names, src)
+    xyz = data[:, :3]
+    if coord[1]:
+        xyz = bounds[:, 0] + xyz * (bounds[:, 1] - bounds[:, 0])
+    radii = data[:, 3] * rscale
+    ids = _integers(data[:, 4], lines, "id", src) if "id" in idx else np.arange(n, dtype=np.int64)
+    order = np.argsort(ids, kind="stable")
+    xyz, radii, ids = xyz[order], radii[order], ids[order]
+    lines = [lines[i] for i in order]
+    _check_beads(xyz, radii, ids, lines, src)
+    if periodic is None:
+        periodic = flags
+    if box is None:
+        lo, L = bounds[:, 0], bounds[:, 1] - bounds[:, 0]
+    else:
+        lo, L = _box_from(box, periodic, xyz, radii, src)
+    return _finish(xyz, radii, ids, lines, lo, L, periodic, overlap_tolerance, src, length_unit)
 
-    ds = xr.Dataset(
-        {
-            "centre": (("bead", "xyz"), bed.centres, {"units": "R0", "long_name": "bead centre"}),
-            "radius": (("bead",), bed.radii, {"units": "R0"}),
-            "film": (("bead",), bed.film, {"units": "R0^3", "long_name": "liquid film on a bead without bridges"}),
-            "box": (("xyz",), bed.box, {"units": "R0", "long_name": "box lengths (z: highest bead top, open)"}),
-            "bridge_i": (("bridge",), bed.bridge_i.astype(np.int64), {"long_name": "first bead (i < j)"}),
-            "bridge_j": (("bridge",), bed.bridge_j.astype(np.int64)),
-            "S": (("bridge",), bed.S, {"units": "R0", "long_name": "surface gap"}),
-            "xi": (("bridge",), bed.xi, {"units": "1", "long_name": "Derjaguin factor 2 R1 R2 / ((R1 + R2) R0)"}),
-            "V": (("bridge",), bed.V, {"units": "R0^3", "long_name": "bridge volume after agitation"}),
-            "theta": (("bridge",), bed.theta, {"units": "rad", "long_name": "contact angle"}),
-            "contact_i": (("contact",), bed.contact_i.astype(np.int64)),
-            "contact_j": (("contact",), bed.contact_j.astype(np.int64),
-                          {"long_name": "force-carrying bead-bead contacts of the settled bed"}),
-        },
-        coords={"xyz": ["x", "y", "z"]},
-    )
-    R0 = bed.config.get("R_plus_m")
-    ds.attrs.update({
-        "kind": "pendular.PreparedBed",
-        "pendular_version": __version__,
-        "length_unit": "R0 = R+",
-        "R0_m": R0 if R0 is not None else "none",
-        "periodic": " ".join(str(int(p)) for p in bed.periodic),
-        "config_json": json.dumps(bed.config, sort_keys=True),
-        "stats_json": json.dumps(bed.stats, sort_keys=True),
-    })
-    for k, v in bed.stats.items():
-        ds.attrs[f"stat_{k}"] = _attr(v)
-    ds.to_netcdf(path, engine="h5netcdf")
+
+def _box_bounds(text: list[str], k: int, e: int, src: str, hint: str):
+    """Flags (3 bools, periodic) and bounds (3, 2) of the ITEM: BOX BOUNDS at line index k."""
+    words = text[k].split()[3:]
+    if any(w in ("xy", "xz", "yz", "abc", "origin") for w in words):
+        raise _err(src, k + 1, f"triclinic box ({text[k].strip()!r}) is not supported: pendular needs an "
+                               "orthogonal box (x, y, z axes)")
+    if len(words) not in (0, 3) or not all(_FLAG.match(w) for w in words):
+        raise _err(src, k + 1, f"BOX BOUNDS flags {' '.join(words)!r}: expected three of pp (periodic), "
+                               "ff, fs, fm, ss, sm, ... (open), e.g. 'ITEM: BOX BOUNDS pp pp ff'")
+    if not words:
+        raise _err(src, k + 1, "BOX BOUNDS without boundary flags: the periodicity is unknown; "
+                               "pass periodic=(px, py, pz)")
+    flags = tuple(w == "pp" for w in words)
+    bounds = np.zeros((3, 2))
+    for a in range(3):
+        j = k + 1 + a
+        t = text[j].split() if j < e else []
+        if j >= e or text[j].startswith("ITEM:"):
+            raise _err(src, j + 1, f"BOX BOUNDS needs 3 lines 'lo hi' (x, y, z); line {a + 1} is missing" + hint)
+        if len(t) != 2:
+            what = "a triclinic tilt factor (3 values)" if len(t) == 3 else f"{len(t)} values"
+            raise _err(src, j + 1, f"BOX BOUNDS line {text[j].strip()!r} has {what}; expected 'lo hi'")
+        try:
+            lo, hi = float(t[0]), float(t[1])
+        except ValueError:
+            raise _err(src, j + 1, f"BOX BOUNDS line {text[j].strip()!r} is not two numbers") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise _err(src, j + 1, f"BOX BOUNDS {'xyz'[a]}: lo = {lo:g}, hi = {hi:g}; need finite lo < hi")
+        bounds[a] = lo, hi
+    return flags, bounds
 
 
-def read_prepared(path: str | Path) -> "PreparedBed":
-    """Read a file written by :func:`write_prepared`."""
-    import xarray as xr
+# ---------------------------------------------------------------- dispatch
 
-    from pendular.particles.prepare import PreparedBed
-
+def detect_format(path: str | Path) -> str:
+    """'bed' (netCDF-4/HDF5), 'lammps' (a text file whose first line starts with ``ITEM:``) or 'csv';
+    by content first, then by extension."""
+    p = Path(path)
     try:
-        ds = xr.load_dataset(path, engine="h5netcdf")
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read prepared bed {str(path)!r}: {exc}") from exc
-    if ds.attrs.get("kind") != "pendular.PreparedBed":
-        raise ConfigError(f"{str(path)!r} is not a pendular prepared bed (attribute kind = {ds.attrs.get('kind')!r})")
-    per = tuple(bool(int(t)) for t in ds.attrs["periodic"].split())
-    return PreparedBed(
-        ds["centre"].values, ds["radius"].values, ds["box"].values, ds["bridge_i"].values, ds["bridge_j"].values,
-        ds["S"].values, ds["xi"].values, ds["V"].values, ds["theta"].values, ds["film"].values,
-        ds["contact_i"].values, ds["contact_j"].values, json.loads(ds.attrs["stats_json"]),
-        json.loads(ds.attrs["config_json"]), per)
+        with open(p, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as exc:
+        raise ConfigError(f"cannot read packing file {str(p)!r}: {exc.strerror or exc}") from None
+    if head.startswith(_HDF5_MAGIC) or head[:3] == b"CDF":
+        return "bed"
+    first = next((ln for ln in head.decode("utf-8", "replace").lstrip("\ufeff").splitlines() if ln.strip()), "")
+    if first.startswith("ITEM:"):
+        return "lammps"
+    suffix = p.suffix.lower()
+    if suffix in _BED_SUFFIXES:
+        return "bed"
+    if suffix in _LAMMPS_SUFFIXES:
+        return "lammps"
+    return "csv"
 
 
-def packing_of(bed: "PreparedBed") -> Packing:
-    """The packing part of a prepared bed."""
-    return Packing(bed.centres, bed.radii, bed.box, tuple(bed.periodic))
+def read_packing(path: str | Path, *, format: str = "auto", length_unit=None, overlap_tolerance: float = 0.05,
+                 frame: int = -1, box=None, periodic=None) -> Packing:
+    """Read a bead packing from a CSV table, a LAMMPS/LIGGGHTS dump or a prepared bed; lengths in R0.
+
+    format: "auto" (by content, then extension: see :func:`detect_format`),
+    "csv", "lammps" or "bed". length_unit: None = the largest radius in the
+    file (R0 = R+); a number = the file's length per R0. overlap_tolerance:
+    the largest overlap accepted as a contact, as a fraction of the smaller
+    radius. frame: dump frame (-1 = last). box, periodic: override the file's
+    (CSV, dumps). A prepared bed is already in R0 and carries its own box.
+    """
+    fmt = str(format).lower()
+    if fmt not in FORMATS:
+        raise ConfigError(f"format = {format!r}; allowed: {', '.join(FORMATS)}")
+    if fmt == "auto":
+        fmt = detect_format(path)
+    if fmt == "bed":
+        given = [nm for nm, v, d in (("length_unit", length_unit, None), ("box", box, None),
+                                     ("periodic", periodic, None), ("frame", frame, -1)) if v is not d and v != d]
+        if given:
+            raise ConfigError(f"{path}: {', '.join(given)} do(es) not apply to a prepared bed (already in R0, "
+                              "with its own box)")
+        from pendular.io.beds import packing_of, read_bed
+
+        return packing_of(read_bed(path, overlap_tolerance=overlap_tolerance), source=str(path))
+    if fmt == "lammps":
+        return read_lammps_dump(path, frame=frame, box=box, periodic=periodic, length_unit=length_unit,
+                                overlap_tolerance=overlap_tolerance)
+    if _frame_arg(frame) != -1:
+        raise ConfigError(f"frame = {frame} applies only to LAMMPS dumps; {path} is read as CSV")
+    return read_csv(path, box=box, periodic=periodic, length_unit=length_unit, overlap_tolerance=overlap_tolerance)
 
 
-__all__ = ["Packing", "check_packing", "read_csv", "read_lammps_dump", "write_csv", "write_prepared",
-           "read_prepared", "packing_of"]
+_MOVED = ("write_prepared", "read_prepared", "read_bed", "packing_of", "write_bed")
+
+
+def __getattr__(name: str):
+    # the prepared-bed netCDF moved to io/beds.py (which imports this module); old paths keep working
+    if name in _MOVED:
+        from pendular.io import beds
+
+        return getattr(beds, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
