@@ -17,13 +17,15 @@ from __future__ import annotations
 import math
 import time
 import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pendular.errors import ConfigError, DomainError, check_range
+# the bed record and its file live in io (io never imports particles); re-exported here
+from pendular.io.beds import PreparedBed
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import (G_SI, Beads, Box, CDParams, CDSystem, StepInfo, WallMotion,
                                          force_coordination, gaps_min_image,
@@ -135,79 +137,6 @@ class PrepareConfig:
             return cls(**d)
         except DomainError as exc:
             raise ConfigError(f"[prepare] {exc}") from exc
-
-
-@dataclass
-class PreparedBed:
-    """A settled wet packing with its bridges; everything the network model needs.
-
-    Lengths in R0 = R+, volumes R0^3, angles radians.
-    centres: (n, 3), x, y in [0, lx) x [0, ly), wall at z = 0; radii: (n,);
-    box: (3,) [lx, ly, lz], periodic in x, y (lz = highest bead top, open);
-    bridge_i, bridge_j: (m,) bead pairs (i < j); S: (m,) gaps (>= 0, tiny CD
-    overlaps clipped to 0, the largest reported in stats['max_overlap']);
-    xi: (m,) Derjaguin factor 2 r_i r_j / (r_i + r_j); V: (m,) volumes from
-    agitation; theta: (m,) contact angle (theta_a); film: (n,) liquid held by
-    beads without bridges; contact_i, contact_j: force-carrying contacts of the
-    last step; stats: packing_fraction, mean_coordination, rattler_fraction,
-    liquid_total, liquid_drift, n_formed, n_ruptured, sim_time_s, wall_s,
-    settled, max_overlap; config: the PrepareConfig as a dict.
-    """
-
-    centres: np.ndarray
-    radii: np.ndarray
-    box: np.ndarray
-    bridge_i: np.ndarray
-    bridge_j: np.ndarray
-    S: np.ndarray
-    xi: np.ndarray
-    V: np.ndarray
-    theta: np.ndarray
-    film: np.ndarray
-    contact_i: np.ndarray
-    contact_j: np.ndarray
-    stats: dict[str, float] = field(default_factory=dict)
-    config: dict[str, Any] = field(default_factory=dict)
-    periodic: tuple[bool, bool, bool] = (True, True, False)
-
-    @property
-    def n_beads(self) -> int:
-        return self.radii.size
-
-    @property
-    def n_bridges(self) -> int:
-        return self.V.size
-
-    def summary(self) -> dict[str, float]:
-        """The ``--json`` summary of ``pendular prepare``."""
-        s = {"n_beads": self.n_beads, "n_bridges": self.n_bridges}
-        for k in ("packing_fraction", "mean_coordination", "liquid_drift", "wall_s", "sim_time_s",
-                  "settled", "n_formed", "n_ruptured", "rattler_fraction", "max_overlap"):
-            s[k] = self.stats.get(k)
-        return s
-
-    def save(self, path: str | Path) -> None:
-        """Write to netCDF (see :func:`pendular.io.packings.write_prepared`)."""
-        from pendular.io.packings import write_prepared
-
-        write_prepared(self, path)
-
-    @classmethod
-    def load(cls, path: str | Path) -> "PreparedBed":
-        from pendular.io.packings import read_prepared
-
-        return read_prepared(path)
-
-    def to_network(self, *, conductance=1.0):
-        """The bridge network of this bed (pendular.network.core.make_network) with each bridge's S and xi.
-
-        Bridges are stored sorted by (i, j), so the network keeps this order and
-        ``self.V`` are the initial volumes of its bridges.
-        """
-        from pendular.network.core import make_network
-
-        return make_network(self.bridge_i, self.bridge_j, self.n_beads, S=self.S, xi=self.xi,
-                            conductance=conductance, box=self.box, periodic=self.periodic)
 
 
 def bulk_slab(x: np.ndarray, r: np.ndarray) -> tuple[float, float]:
