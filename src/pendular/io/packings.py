@@ -218,10 +218,10 @@ def _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src,
         try:
             R0 = float(length_unit)
         except (TypeError, ValueError):
-            raise ConfigError(f"length_unit = {length_unit!r} must be a number (the file's length per R0) "
-                              "or None (the largest radius)") from None
+            raise ConfigError(f"{src}: length_unit = {length_unit!r} must be a number (the file's length per "
+                              "R0) or None (the largest radius)") from None
         if not (math.isfinite(R0) and R0 > 0):
-            raise ConfigError(f"length_unit = {length_unit!r} is outside the allowed range (0, inf) "
+            raise ConfigError(f"{src}: length_unit = {length_unit!r} is outside the allowed range (0, inf) "
                               "(the file's length per R0; None = the largest radius)")
     lo = np.asarray(lo, dtype=np.float64)
     L = np.asarray(L, dtype=np.float64)
@@ -323,12 +323,15 @@ def read_csv(path: str | Path, *, box=None, periodic=None, length_unit=None,
     None: the ``# box ... periodic ...`` comment of :func:`write_csv`, else the
     beads' bounding box (not periodic). periodic: three booleans; None: from
     the comment, else (True, True, False) when a box is given, else all False.
+    length_unit None: the largest radius, except for a file of :func:`write_csv`
+    (its comment says "lengths in R0": then 1). Beads keep the file's order.
     """
     path = Path(path)
     src = str(path)
     periodic = _periodic_arg(periodic)
     raw = _read_lines(path, "packing file")
     file_box = file_per = None
+    file_in_R0 = False
     for k, ln in enumerate(raw):
         m = _BOX_COMMENT.match(ln.strip())
         if m:
@@ -337,6 +340,7 @@ def read_csv(path: str | Path, *, box=None, periodic=None, length_unit=None,
             except ValueError:
                 raise _err(src, k + 1, f"box comment {ln.strip()!r} has a length that is not a number") from None
             file_per = tuple(v == "1" for v in m.groups()[3:])
+            file_in_R0 = "(lengths in R0)" in ln
             break
     content = [(k + 1, ln) for k, ln in enumerate(raw) if ln.strip() and not ln.lstrip().startswith("#")]
     if not content:
@@ -385,6 +389,8 @@ def read_csv(path: str | Path, *, box=None, periodic=None, length_unit=None,
             periodic = file_per
     if periodic is None:
         periodic = (True, True, False) if box is not None else (False, False, False)
+    if length_unit is None and file_in_R0:
+        length_unit = 1.0      # written by write_csv: the file says its lengths are in R0
     lo, L = _box_from(box, periodic, centres, radii, src)
     return _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src, length_unit)
 
@@ -626,8 +632,8 @@ def read_packing(path: str | Path, *, format: str = "auto", length_unit=None, ov
     if fmt == "auto":
         fmt = detect_format(path)
     if fmt == "bed":
-        given = [nm for nm, v, d in (("length_unit", length_unit, None), ("box", box, None),
-                                     ("periodic", periodic, None), ("frame", frame, -1)) if v is not d and v != d]
+        given = [nm for nm, v in (("length_unit", length_unit), ("box", box), ("periodic", periodic))
+                 if v is not None] + (["frame"] if _frame_arg(frame) != -1 else [])
         if given:
             raise ConfigError(f"{path}: {', '.join(given)} do(es) not apply to a prepared bed (already in R0, "
                               "with its own box)")

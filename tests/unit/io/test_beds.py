@@ -151,6 +151,7 @@ def test_not_a_bed_and_missing_file(tmp_path):
     from pendular.io.packings import read_packing
 
     _one_line(ConfigError, read_packing, tmp_path / "trunc.nc", length_unit=1e-3, match="do(es) not apply")
+    _one_line(ConfigError, read_packing, tmp_path / "trunc.nc", box=np.ones(3), match="box do(es) not apply")
 
 
 def test_overlap_tolerance_of_a_bed(tmp_path):

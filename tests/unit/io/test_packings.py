@@ -251,6 +251,9 @@ def test_length_unit_auto_is_the_largest_radius_and_explicit(tmp_path):
     q = read_csv(f, box=(0.01, 0.01, 0.01), length_unit=0.002)
     assert q.R0 == 0.002
     np.testing.assert_allclose(q.radii, [0.5, 0.4])
+    g = tmp_path / "r0.csv"
+    write_csv(q, g)                              # written in R0: read back as is, not rescaled
+    np.testing.assert_array_equal(read_csv(g).radii, q.radii)
     for bad in (0.0, -1.0, float("nan"), "mm"):
         _one_line_error(ConfigError, read_csv, f, box=(0.01, 0.01, 0.01), length_unit=bad, match="length_unit")
 
@@ -294,6 +297,8 @@ def test_read_packing_dispatch_by_content_and_extension(tmp_path):
     _one_line_error(ConfigError, read_packing, tmp_path / "nope.csv", match="cannot read")
     p = read_packing(f, frame=0, length_unit=2.0, periodic=(False, False, False))
     assert p.R0 == 2.0 and p.periodic == (False, False, False)
+    p = read_packing(f, box=np.array([10.0, 10.0, 10.0]), periodic=np.array([1, 1, 0]))
+    assert p.periodic == (True, True, False)
 
 
 def test_packing_defaults_ids_and_R0():
