@@ -162,11 +162,15 @@ def settle_bed(n: int = 2200, seed: int = 1, *, L: float = 20.0, k: float = K_SP
     return x, r, F, contacts, steps
 
 
-def write_dump(out: str | Path = DEFAULT_OUT, n: int = 2200, seed: int = 1) -> dict:
-    """Write the dump; returns its statistics (n, steps, overlaps, coordination, wall seconds)."""
+def write_dump(out: str | Path = DEFAULT_OUT, n: int = 2200, seed: int = 1, *, max_steps: int = 6000) -> dict:
+    """Write the dump; returns its statistics (n, steps, overlaps, coordination, wall seconds).
+
+    The defaults give the committed tests/data/liggghts_pour.dump (fewer ``max_steps``: an unsettled
+    bed, for quick tests of the writer only).
+    """
     t0 = time.perf_counter()
     L = 20.0
-    x, r, F, (a, b, ov), steps = settle_bed(n, seed, L=L)
+    x, r, F, (a, b, ov), steps = settle_bed(n, seed, L=L, max_steps=max_steps)
     rng = np.random.default_rng(seed + 1000)
     rel = ov / np.minimum(r[a], r[b])
     # SI: metres, a glass-like density for forces (N) from the internal weights (m = r^3 [mm^3], g = 1)

@@ -1,7 +1,6 @@
 """Packing import/export: CSV, LAMMPS/LIGGGHTS dumps, read_packing dispatch, units, overlaps, and one
 error line naming the file and line for every bad input."""
 
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -342,17 +341,30 @@ def test_liggghts_pour_dump_reads_with_defaults_and_gives_a_settled_network():
     _one_line_error(DomainError, read_packing, f, overlap_tolerance=0.01, match=["bead id", "(line", "overlap by"])
 
 
-def test_make_dump_is_deterministic_and_quick_for_a_small_bed(tmp_path):
+def _make_dump():
     sys.path.insert(0, str(DATA))
     try:
         import make_dump
     finally:
         sys.path.remove(str(DATA))
+    return make_dump
+
+
+def test_make_dump_is_deterministic_for_a_small_bed(tmp_path):
+    make_dump = _make_dump()
     a = tmp_path / "a.dump"
     b = tmp_path / "b.dump"
-    sa = make_dump.write_dump(a, n=300, seed=3)
-    make_dump.write_dump(b, n=300, seed=3)
+    make_dump.write_dump(a, n=200, seed=3, max_steps=300)
+    make_dump.write_dump(b, n=200, seed=3, max_steps=300)
     assert a.read_bytes() == b.read_bytes()
-    p = read_packing(a)
-    assert p.n_beads == 300 and p.R0 == 1e-3 and sa["max_overlap"] < 0.05
-    assert math.isfinite(sa["median_overlap"])
+    p = read_packing(a, overlap_tolerance=0.5)      # still falling after 300 steps: soft overlaps
+    assert p.n_beads == 200 and p.R0 == 1e-3 and p.periodic == (True, True, False)
+
+
+@pytest.mark.slow
+def test_make_dump_regenerates_the_committed_file(tmp_path):
+    make_dump = _make_dump()
+    out = tmp_path / "pour.dump"
+    st = make_dump.write_dump(out)
+    assert out.read_bytes() == (DATA / "liggghts_pour.dump").read_bytes()
+    assert 0.002 < st["median_overlap"] < 0.004 and st["max_overlap"] < 0.025
