@@ -104,7 +104,8 @@ def _read_lines(path: Path, what: str) -> list[str]:
     k = text.find("\x00")
     if k >= 0:
         raise _err(str(path), text.count("\n", 0, k) + 1, f"NUL byte: a binary file, not a {what}")
-    return text.splitlines()
+    # split on newlines only (str.splitlines also splits on \f, \v, \x1c, ..., which would shift line numbers)
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in text.split("\n")]
 
 
 def _numbers(rows: list[list[str]], lines: Sequence[int], cols: Sequence[int], names: Sequence[str],
@@ -121,7 +122,8 @@ def _numbers(rows: list[list[str]], lines: Sequence[int], cols: Sequence[int], n
                 float(row[c])
             except ValueError:
                 raise _err(src, ln, f"{names[c]} = {row[c]!r} is not a number") from None
-    raise _err(src, None, "a value is not a number")  # pragma: no cover - the loop finds it
+    # numpy refused a spelling that Python's float accepts (e.g. "1_000"): convert one by one
+    return np.array([float(t) for t in flat], dtype=np.float64).reshape(len(rows), len(cols))
 
 
 def _integers(values: np.ndarray, lines: Sequence[int], name: str, src: str) -> np.ndarray:

@@ -202,7 +202,10 @@ def test_csv_whitespace_semicolon_comments_and_headerless(tmp_path):
     a = read_csv(_write(tmp_path, "# tomography export\n  x  y  z  r\n1 1 1 1\n\n3.5 1 1 1\n", "a.txt"))
     b = read_csv(_write(tmp_path, "x;y;z;radius\n1;1;1;1\n3.5;1;1;1\n", "b.csv"))
     c = read_csv(_write(tmp_path, "1,1,1,1\n3.5,1,1,1\n", "c.csv"))
-    for p in (a, b, c):
+    d = read_csv(_write(tmp_path, b"\xef\xbb\xbfx,y,z,r\r\n1,1,1,1\r\n3.5,1,1,1\r\n", "d.csv"))  # BOM, CRLF
+    _one_line_error(DomainError, read_csv, _write(tmp_path, "x,y,z,r\n1,1,1,1\f\n1,x,1,1\n", "e.csv"),
+                    match="line 3")                 # a form feed does not shift the line numbers
+    for p in (a, b, c, d):
         assert p.periodic == (False, False, False)      # no box: the bounding box, not periodic
         np.testing.assert_allclose(p.centres, [[1, 1, 1], [3.5, 1, 1]])
         np.testing.assert_allclose(p.box, [4.5, 2, 2])
