@@ -509,7 +509,8 @@ def read_lammps_dump(path: str | Path, *, frame: int = -1, box=None, periodic=No
             rows_at = []
             j = k + 1
             while j < e and len(rows_at) < n and not text[j].startswith("ITEM:"):
-                rows_at.append(j)
+                if text[j].strip():       # blank lines (a file's last newline) are no atoms
+                    rows_at.append(j)
                 j += 1
             if len(rows_at) < n:
                 raise _err(src, k + 1, f"NUMBER OF ATOMS = {n} but only {len(rows_at)} atom lines follow" + hint)
