@@ -369,7 +369,7 @@ def read_csv(path: str | Path, *, box=None, periodic=None, length_unit=None,
     for row, ln in zip(rows, lines):
         if len(row) != ncol:
             ref = f"the header on line {head_line}" if header is not None else f"line {lines[0]}"
-            raise _err(src, ln, f"{len(row)} value{"s" if len(row) != 1 else ""}, but {ref} has {ncol} columns")
+            raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but {ref} has {ncol} columns")
     if header is None:
         if ncol < 4:
             raise _err(src, lines[0], f"{ncol} columns without a header; expected x, y, z, r (or a header line)")
@@ -528,7 +528,7 @@ def read_lammps_dump(path: str | Path, *, frame: int = -1, box=None, periodic=No
     lines = [j + 1 for j in rows_at]
     for row, ln in zip(rows, lines):
         if len(row) != len(names):
-            raise _err(src, ln, f"{len(row)} value{"s" if len(row) != 1 else ""}, but ITEM: ATOMS on line {head} names {len(names)} columns")
+            raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but ITEM: ATOMS on line {head} names {len(names)} columns")
     idx: dict[str, int] = {}
     for c, nm in enumerate(names):
         idx.setdefault(nm, c)
