@@ -528,7 +528,8 @@ def read_lammps_dump(path: str | Path, *, frame: int = -1, box=None, periodic=No
     lines = [j + 1 for j in rows_at]
     for row, ln in zip(rows, lines):
         if len(row) != len(names):
-            raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but ITEM: ATOMS on line {head} names {len(names)} columns")
+            raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but ITEM: ATOMS on line {head} "
+                                f"names {len(names)} columns")
     idx: dict[str, int] = {}
     for c, nm in enumerate(names):
         idx.setdefault(nm, c)
