@@ -108,6 +108,16 @@ def test_lammps_extra_columns_any_order_diameter_and_scaled_coordinates(tmp_path
     np.testing.assert_allclose(p.radii, 1.0)
 
 
+def test_liggghts_chute_header_with_a_repeated_column_name(tmp_path):
+    # the LIGGGHTS tutorials dump "id type type x y z ix iy iz vx vy vz fx fy fz omegax omegay omegaz radius"
+    names = "id type type x y z ix iy iz vx vy vz fx fy fz omegax omegay omegaz radius"
+    text = ONE.replace("id type x y z radius", names)
+    text = text.replace("1 1 2.0 5.0 1.0 1.0", "1 1 1 2.0 5.0 1.0 0 0 0" + " 0.0" * 9 + " 1.0")
+    text = text.replace("2 1 6.0 5.0 1.0 1.0", "2 1 1 6.0 5.0 1.0 1 0 0" + " 0.0" * 9 + " 1.0")
+    p = read_lammps_dump(_write(tmp_path, text))
+    np.testing.assert_allclose(p.centres, [[2.0, 5.0, 1.0], [6.0, 5.0, 1.0]])
+
+
 def test_lammps_beads_outside_the_periodic_box_are_wrapped(tmp_path):
     text = ONE.replace("2 1 6.0 5.0 1.0 1.0", "2 1 13.5 -2.0 1.0 1.0")  # unwrapped/lagging coordinates
     p = read_lammps_dump(_write(tmp_path, text))
