@@ -45,7 +45,7 @@ _LAZY = {
     "CubicLattice": "pendular.network", "network_from_packing": "pendular.network",
     "make_network": "pendular.network",
     "Packing": "pendular.io.packings", "read_packing": "pendular.io.packings",
-    "read_bed": "pendular.io.beds", "PreparedBed": "pendular.particles.prepare",
+    "read_bed": "pendular.io.beds", "PreparedBed": "pendular.io.beds",
     "PrepareConfig": "pendular.particles.prepare", "prepare": "pendular.particles.prepare",
     # runs
     "Simulation": "pendular.simulation", "Results": "pendular.simulation",
@@ -84,7 +84,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from pendular.io.packings import Packing, read_packing
     from pendular.io.results import open_results
     from pendular.network import BridgeNetwork, CubicLattice, cubic_lattice, make_network, network_from_packing
-    from pendular.particles.prepare import PrepareConfig, PreparedBed, prepare
+    from pendular.io.beds import PreparedBed
+    from pendular.particles.prepare import PrepareConfig, prepare
     from pendular.runs import run_config
     from pendular.simulation import ExponentialVolumes, Hysteresis, OutputGrid, Results, RunFailed, Simulation
     from pendular.units import timescales
