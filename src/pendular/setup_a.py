@@ -90,7 +90,7 @@ def _exact_gap(table, V: np.ndarray, xi: np.ndarray, theta) -> np.ndarray:
 
 def check_bed(bed, table, theta: float) -> BedCheck:
     """Count the bridges of ``bed`` beyond the exact / Willett rupture gap at ``theta`` [rad]."""
-    from pendular.particles.liquid import rupture_gap as willett_gap
+    from pendular.particles.liquid import willett_gap
 
     V, S, xi = bed.V, bed.S, bed.xi
     vmax = math.exp(table.x_max)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pendular.errors import ConfigError, DomainError
-from pendular.particles.liquid import rupture_gap
+from pendular.particles.liquid import willett_gap
 from pendular.particles.prepare import PrepareConfig, prepare
 
 
@@ -30,7 +30,7 @@ def test_liquid_conserved_exactly_through_agitation(bed):
 def test_bridges_are_valid_after_settling(bed):
     assert bed.n_bridges > bed.n_beads  # a wet bed: more bridges than beads
     assert (bed.V > 0).all() and (bed.bridge_i < bed.bridge_j).all()
-    assert (bed.S <= rupture_gap(bed.V, bed.theta, bed.xi) + 1e-12).all()
+    assert (bed.S <= willett_gap(bed.V, bed.theta, bed.xi) + 1e-12).all()
     r = bed.radii
     np.testing.assert_allclose(bed.xi, 2 * r[bed.bridge_i] * r[bed.bridge_j] / (r[bed.bridge_i] + r[bed.bridge_j]))
     on_bridge = np.zeros(bed.n_beads, bool)

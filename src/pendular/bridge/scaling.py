@@ -10,12 +10,19 @@ Model paper, sec. "Capillary bridges" (after Willett et al., Langmuir 16, 9396
 where the subscript 0 denotes the bridge between two unit spheres.  Angles are
 unchanged; lengths (neck radius) scale with xi, the force (gamma x length) with xi.
 All lengths here are in units of R0.
+
+A numba kernel (callable from other kernels) holds the part used in a hot loop:
+:func:`willett_gap_nb`, Willett's rupture gap with this scaling (the agitation's
+liquid events; its unit-sphere form is :func:`pendular.bridge.solver.rupture_gap_willett`).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from pendular._jit import jit
 from pendular.bridge import profile as _pr
 from pendular.bridge import solver
 from pendular.bridge.solver import BridgeSolution
@@ -23,8 +30,29 @@ from pendular.errors import check_range
 
 __all__ = [
     "derjaguin_xi", "scale_solution", "solve_sliding_scaled", "solve_pinned_scaled",
-    "rupture_gap_exact_scaled", "rupture_gap_willett_scaled",
+    "rupture_gap_exact_scaled", "rupture_gap_willett_scaled", "willett_gap", "willett_gap_nb",
 ]
+
+
+def _willett_gap(V, theta, xi):
+    # The one place of the formula: the body of the kernel and of the NumPy version. xi^3 is
+    # written as products, which is what numba makes of xi ** 3 (NumPy would call pow), so
+    # both give the same bits.
+    return xi * (1.0 + 0.5 * theta) * (V / (xi * xi * xi)) ** (1.0 / 3.0)
+
+
+willett_gap_nb = jit(_willett_gap)
+"""willett_gap_nb(V, theta, xi): Derjaguin-scaled Willett rupture gap [R0] (numba kernel, scalars).
+
+xi S0*(V / xi^3, theta) with S0* = (1 + theta/2) V^(1/3) (Willett, Adams, Johnson &
+Seville, Langmuir 16, 9396 (2000), eq. 10; theta in radians); xi cancels for this
+formula, up to rounding.  No input checks.
+"""
+
+
+def willett_gap(V, theta, xi=1.0):
+    """NumPy version of :func:`willett_gap_nb` (arrays broadcast; bit-identical to the kernel)."""
+    return _willett_gap(np.asarray(V, float), theta, np.asarray(xi, float))
 
 
 def derjaguin_xi(R1: float, R2: float) -> float:

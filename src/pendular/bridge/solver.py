@@ -148,9 +148,11 @@ def rupture_gap_willett(V: float, theta: float) -> float:
     Willett, Adams, Johnson & Seville, Langmuir 16, 9396 (2000), eq. 10; used by
     the model paper (sec. "Capillary bridges").
     """
+    from pendular.bridge.scaling import willett_gap  # the formula's one place (scaling imports this module)
+
     V = check_range("V", V, 0.0, math.inf, lo_open=True, hi_open=True, unit="R^3")
     theta = check_range("theta", theta, 0.0, math.pi, unit="rad")
-    return (1.0 + 0.5 * theta) * V ** (1.0 / 3.0)
+    return float(willett_gap(V, theta))
 
 
 def profile(sol: BridgeSolution, n: int = 200, *, tol: float = _pr.TOL) -> tuple[np.ndarray, np.ndarray]:

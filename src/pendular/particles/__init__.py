@@ -12,9 +12,9 @@ Public API:
 from pendular.particles.contacts import Contacts, detect_contacts
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem, StepInfo, WallMotion, step
-from pendular.particles.liquid import Liquid, rupture_gap
+from pendular.particles.liquid import Liquid, willett_gap
 from pendular.particles.prepare import PrepareConfig, PreparedBed, prepare, settle
 
 __all__ = ["Beads", "Box", "CDParams", "CDSystem", "Contacts", "Liquid", "PrepareConfig", "PreparedBed",
            "StepInfo", "WallMotion", "detect_contacts", "prepare", "random_deposit", "random_radii",
-           "rupture_gap", "settle", "step"]
+           "settle", "step", "willett_gap"]

@@ -11,7 +11,8 @@ Model (paper, set-up A; SPEC section 5). Liquid moves only through events:
   If a, b and their bridges hold no liquid at all, no bridge forms.
 * Rupture: when the gap exceeds S*(V) = xi S0*(V/xi^3, theta_a) with Willett's
   S0* = (1 + theta/2) V^(1/3) (Willett et al., Langmuir 16, 9396 (2000); theta
-  in radians; note xi cancels for this formula), V is split equally between
+  in radians; note xi cancels for this formula; computed by
+  :func:`pendular.bridge.scaling.willett_gap_nb`), V is split equally between
   the two beads and each half is shared equally by the remaining bridges on
   that bead; a bead with no other bridge keeps its half as a film.
 
@@ -36,19 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pendular._jit import jit
+from pendular.bridge.scaling import willett_gap, willett_gap_nb  # noqa: F401 (willett_gap_nb re-exported)
 from pendular.errors import DomainError, check_range
-
-
-@jit
-def rupture_gap_nb(V, theta, xi):
-    """Derjaguin-scaled Willett rupture gap xi (1 + theta/2) (V/xi^3)^(1/3) in R0."""
-    return xi * (1.0 + 0.5 * theta) * (V / xi ** 3) ** (1.0 / 3.0)
-
-
-def rupture_gap(V, theta, xi=1.0):
-    """NumPy version of :func:`rupture_gap_nb` (arrays broadcast)."""
-    V = np.asarray(V, float)
-    return xi * (1.0 + 0.5 * theta) * np.cbrt(V / np.asarray(xi, float) ** 3)
 
 
 @jit
@@ -76,7 +66,7 @@ def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, 
         dy -= ly * np.round(dy / ly)
         gap = np.sqrt(dx * dx + dy * dy + dz * dz) - r[a] - r[b]
         V = bV[k]
-        if gap <= rupture_gap_nb(V, theta_a, _xi(r, a, b)):
+        if gap <= willett_gap_nb(V, theta_a, _xi(r, a, b)):
             k += 1
             continue
         n_rupt += 1
@@ -141,7 +131,7 @@ def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_
         d[1] -= ly * np.round(d[1] / ly)
         gap = np.linalg.norm(d) - r[a] - r[b]
         V = bV[k]
-        if gap <= float(rupture_gap(V, theta_a, 2 * r[a] * r[b] / (r[a] + r[b]))):
+        if gap <= float(willett_gap(V, theta_a, 2 * r[a] * r[b] / (r[a] + r[b]))):
             k += 1
             continue
         n_rupt += 1

@@ -8,7 +8,7 @@ from pendular.particles.contacts import detect_contacts
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import Beads
 from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy
-from pendular.particles.liquid import Liquid, liquid_events_nb, liquid_events_numpy, rupture_gap
+from pendular.particles.liquid import Liquid, liquid_events_nb, liquid_events_numpy, willett_gap
 
 
 def _dense_cloud(n, lx, seed):
@@ -138,7 +138,7 @@ def test_rupture_splits_equally_and_film_goes_to_next_bridge():
     bi, bj, bV = np.zeros(8, np.int64), np.zeros(8, np.int64), np.zeros(8)
     bi[:2], bj[:2], bV[:2] = [0, 1], [1, 2], [0.02, 0.01]
     film = np.zeros(4)
-    assert 1.0 > rupture_gap(0.02, 0.5)  # the gap 1.0 exceeds S* for V = 0.02
+    assert 1.0 > willett_gap(0.02, 0.5)  # the gap 1.0 exceeds S* for V = 0.02
     m, nf, nr = liquid_events_nb(x, r, 100.0, 100.0, bi, bj, bV, 2, film, np.zeros(0, np.int64),
                                  np.zeros(0, np.int64), 0.5, 1e-4)
     assert (m, nf, nr) == (1, 0, 1)
@@ -183,15 +183,15 @@ def test_liquid_rejects_bad_inputs():
 def test_willett_rupture_gap_derjaguin_form():
     # S* = xi (1 + theta/2) (V/xi^3)^(1/3): for Willett's form xi cancels
     V, th = 0.013, 0.4
-    assert rupture_gap(V, th, 0.7) == pytest.approx((1 + th / 2) * V ** (1 / 3), rel=1e-14)
+    assert willett_gap(V, th, 0.7) == pytest.approx((1 + th / 2) * V ** (1 / 3), rel=1e-14)
     try:
         from pendular.bridge.scaling import derjaguin_xi, rupture_gap_willett_scaled
         from pendular.bridge.solver import rupture_gap_willett
     except ImportError:
         pytest.skip("pendular.bridge not available yet")
-    assert rupture_gap(V, th) == pytest.approx(float(rupture_gap_willett(V, th)), rel=1e-12)
+    assert willett_gap(V, th) == pytest.approx(float(rupture_gap_willett(V, th)), rel=1e-12)
     xi = derjaguin_xi(0.8, 1.0)
-    assert rupture_gap(V, th, xi) == pytest.approx(rupture_gap_willett_scaled(V, th, xi), rel=1e-12)
+    assert willett_gap(V, th, xi) == pytest.approx(rupture_gap_willett_scaled(V, th, xi), rel=1e-12)
 
 
 def test_random_deposit_has_no_overlaps_and_radii_in_range():
