@@ -24,7 +24,8 @@ function of V given the committed state, which is what multi-stage time
 integrators need (evaluate at every stage, commit on step acceptance).
 
 Unequal beads enter through the Derjaguin factor xi = R_c / R0 (R_c = 2 R1
-R2 / (R1 + R2)): P(V, S) = P0(V / xi^3, S / xi) / xi, angles unchanged.
+R2 / (R1 + R2)): P(V, S) = P0(V / xi^3, S / xi) / xi, angles unchanged
+(:func:`pendular.bridge.scaling.unit_spheres_nb`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 
 from pendular._jit import jit
 from pendular.bridge import tables as _t
+from pendular.bridge.scaling import unit_spheres_nb
 
 ADVANCING = 1
 PINNED = 0
@@ -43,10 +45,15 @@ OK = 0
 
 
 @jit
-def initial_state(tab, V, S, xi, theta):
-    """State of a sliding bridge with contact angle ``theta`` [rad]: (beta [rad], P [gamma/R0], status)."""
-    inv = 1.0 / xi
-    P0, beta, status = _t.sliding_lookup(tab, V * inv * inv * inv, S * inv, theta)
+def advancing_state(tab, V, S, xi, theta):
+    """State of a bridge whose contact line slides at ``theta`` [rad]: (beta [rad], P [gamma/R0], status).
+
+    The state of a bridge that has just formed, or advances, at theta = theta_a
+    (and, at theta_r, of a receding one).  Not to be confused with
+    :func:`pendular.transport.initial_state`, the array constructor of a run.
+    """
+    V0, S0, inv = unit_spheres_nb(V, S, xi)
+    P0, beta, status = _t.sliding_lookup(tab, V0, S0, theta)
     return beta, P0 * inv, status
 
 
@@ -86,9 +93,7 @@ def trial_state(tab, V, S, xi, beta_old, theta_old, theta_r, theta_a):
     runs only for bridges that stay pinned, bracketed in [theta_r, theta_a].
     Any lookup failure falls back to the plain inversion, which reports it.
     """
-    inv = 1.0 / xi
-    V0 = V * inv * inv * inv
-    S0 = S * inv
+    V0, S0, inv = unit_spheres_nb(V, S, xi)
     Pa, ba, st = _t.sliding_lookup(tab, V0, S0, theta_a)
     if st != OK:
         return _trial_by_inversion(tab, V0, S0, inv, beta_old, theta_old, theta_r, theta_a)
@@ -174,7 +179,7 @@ def drive_bridge(tab, volumes, S=0.0, xi=1.0, *, theta_r, theta_a, theta0=None):
     check_range("theta_r", theta_r, 0.0, np.pi / 2, unit="rad")
     check_range("theta_a", theta_a, theta_r, np.pi / 2, unit="rad")
     theta0 = theta_a if theta0 is None else check_range("theta0", theta0, theta_r, theta_a, unit="rad")
-    beta0, _, st = initial_state(tab, volumes[0], S, xi, theta0)
+    beta0, _, st = advancing_state(tab, volumes[0], S, xi, theta0)
     if st != OK:
         raise DomainError(f"no bridge in the table for V = {volumes[0]:g}, S = {S:g}, "
                           f"theta = {np.degrees(theta0):g} deg (status {st})")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pendular.bridge import tables as t
-from pendular.hysteresis import (ADVANCING, PINNED, RECEDING, drive_bridge, initial_state, trial_state,
+from pendular.hysteresis import (ADVANCING, PINNED, RECEDING, advancing_state, drive_bridge, trial_state,
                                  trial_state_np)
 from pendular.errors import DomainError
 
@@ -81,7 +81,7 @@ def test_zero_hysteresis_reduces_to_single_valued_pressure(tab):
 
 
 def test_trial_is_pure_function_of_committed_state(tab):
-    beta0, P0, st = initial_state(tab, 0.02, 0.0, 1.0, TH_A)
+    beta0, P0, st = advancing_state(tab, 0.02, 0.0, 1.0, TH_A)
     assert st == 0
     a = trial_state(tab, 0.019, 0.0, 1.0, beta0, TH_A, TH_R, TH_A)
     b = trial_state(tab, 0.019, 0.0, 1.0, beta0, TH_A, TH_R, TH_A)
@@ -90,8 +90,8 @@ def test_trial_is_pure_function_of_committed_state(tab):
 
 def test_derjaguin_scaling_of_the_state(tab):
     xi = 0.8
-    beta0, P0, st = initial_state(tab, 0.02 * xi**3, 0.01 * xi, xi, TH_A)
-    beta1, P1, _ = initial_state(tab, 0.02, 0.01, 1.0, TH_A)
+    beta0, P0, st = advancing_state(tab, 0.02 * xi**3, 0.01 * xi, xi, TH_A)
+    beta1, P1, _ = advancing_state(tab, 0.02, 0.01, 1.0, TH_A)
     assert beta0 == pytest.approx(beta1, rel=1e-12) and P0 == pytest.approx(P1 / xi, rel=1e-12)
 
 

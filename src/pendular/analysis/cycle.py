@@ -40,13 +40,13 @@ def cycle_figure(tab, res: dict, theta_r: float, theta_a: float, *, S: float = 0
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from pendular.hysteresis import initial_state
+    from pendular.hysteresis import advancing_state
 
     V = res["V"]
     vv = np.geomspace(V.min(), V.max(), 200)
     fig, ax = plt.subplots(figsize=(6.0, 4.5), constrained_layout=True)
     for th, ls, name in ((theta_a, "--", "advancing"), (theta_r, ":", "receding")):
-        Pb = np.array([initial_state(tab, v, S, xi, th)[1] for v in vv])
+        Pb = np.array([advancing_state(tab, v, S, xi, th)[1] for v in vv])
         ax.plot(vv, Pb, ls, color="0.4", lw=1.0,
                 label=rf"sliding, $\theta_{{{name[0]}}}={np.degrees(th):.0f}^\circ$ ({name})")
     colours = {ADVANCING: "tab:red", PINNED: "tab:green", RECEDING: "tab:blue"}

@@ -22,7 +22,7 @@ from numba import prange
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.bridge.fastpath import fast_pressure, fast_state, outside
-from pendular.hysteresis import initial_state
+from pendular.hysteresis import advancing_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
 FAIL_NONE = 0
@@ -306,7 +306,7 @@ def initial_states(tab, V, S, xi, theta, beta_out, P_out):
     code = np.zeros(nch, np.int64)
     for c in prange(nch):
         for i in range(c * size, min(n, (c + 1) * size)):
-            b, p, st = initial_state(tab, V[i], S[i * sS], xi[i * sX], theta)
+            b, p, st = advancing_state(tab, V[i], S[i * sS], xi[i * sX], theta)
             if st != 0 or not np.isfinite(p):
                 bad[c] = i
                 code[c] = FAIL_TABLE if st != 0 else FAIL_NONFINITE

@@ -11,9 +11,11 @@ where the subscript 0 denotes the bridge between two unit spheres.  Angles are
 unchanged; lengths (neck radius) scale with xi, the force (gamma x length) with xi.
 All lengths here are in units of R0.
 
-A numba kernel (callable from other kernels) holds the part used in a hot loop:
-:func:`willett_gap_nb`, Willett's rupture gap with this scaling (the agitation's
-liquid events; its unit-sphere form is :func:`pendular.bridge.solver.rupture_gap_willett`).
+Two numba kernels (callable from other kernels) hold the parts used in the hot
+loops: :func:`unit_spheres_nb`, the map (V, S) -> (V / xi^3, S / xi) and 1 / xi
+(the hysteresis kernels), and :func:`willett_gap_nb`, Willett's rupture gap with
+this scaling (the agitation's liquid events; its unit-sphere form is
+:func:`pendular.bridge.solver.rupture_gap_willett`).
 """
 
 from __future__ import annotations
@@ -30,8 +32,19 @@ from pendular.errors import check_range
 
 __all__ = [
     "derjaguin_xi", "scale_solution", "solve_sliding_scaled", "solve_pinned_scaled",
-    "rupture_gap_exact_scaled", "rupture_gap_willett_scaled", "willett_gap", "willett_gap_nb",
+    "rupture_gap_exact_scaled", "rupture_gap_willett_scaled", "unit_spheres_nb", "willett_gap",
+    "willett_gap_nb",
 ]
+
+
+@jit
+def unit_spheres_nb(V, S, xi):
+    """Derjaguin map to unit spheres: (V0, S0, inv) = (V / xi^3, S / xi, 1 / xi); then P = P0 inv.
+
+    Written with one division (inv^3 V, not V / xi^3) as in the hysteresis kernels that use it.
+    """
+    inv = 1.0 / xi
+    return V * inv * inv * inv, S * inv, inv
 
 
 def _willett_gap(V, theta, xi):

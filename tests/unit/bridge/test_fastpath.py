@@ -38,7 +38,7 @@ def _random_states(tab, n, seed, theta_r=TR, theta_a=TA, lo=1e-14):
     rng = np.random.default_rng(seed)
     V0 = np.exp(rng.uniform(math.log(lo), 0.0, n))
     th0 = rng.uniform(theta_r, theta_a, n)
-    b0 = np.array([hy.initial_state(tab, v, 0.0, 1.0, th)[0] for v, th in zip(V0, th0)])
+    b0 = np.array([hy.advancing_state(tab, v, 0.0, 1.0, th)[0] for v, th in zip(V0, th0)])
     # relative changes from tiny to large: mode switches in both directions and deep slides
     V = np.minimum(V0 * np.exp(rng.normal(0.0, 0.1, n) * rng.uniform(0, 1, n) ** 3), 1.0)
     return V, b0, th0
