@@ -13,6 +13,10 @@ modules along its seams, and every name other modules use is re-exported here:
 * ``_folds``: pseudo-arclength continuation of the constant-(V, theta) sliding
   family and its rupture fold (:func:`rupture_nb`, :func:`fold_from_nb`).
 
+numba's disk cache invalidates a kernel only when its own file changes, and the
+kernels here and in ``_folds`` inline those of ``_shooting`` and ``_ode``: after
+editing one of these modules delete ``bridge/__pycache__/*.nb[ic]``.
+
 Solvers on top of the shot (damped Newton iterations with this exact Jacobian):
 sliding (V, S, theta -> r0, P), pinned (V, S, beta -> r0, P), and the
 rupture gap S*(V, theta): the end of the stable constant-volume sliding family,
