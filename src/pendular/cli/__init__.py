@@ -77,9 +77,10 @@ def timescales(R0, gamma, eta, h0, T0, p_sat, n_liquid, n_vapour, diffusivity, w
 
 
 def _register_all() -> None:
-    from pendular.cli import bridge as cli_bridge, prepare as cli_prepare, run as cli_run
+    from pendular.cli import bridge as cli_bridge, config as cli_config, prepare as cli_prepare, run as cli_run
 
     cli_bridge.register(main)
+    cli_config.register(main)
     cli_run.register(main)
     cli_prepare.register(main)
 

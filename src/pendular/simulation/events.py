@@ -41,7 +41,7 @@ def rupture_gaps(table, V: np.ndarray, xi: np.ndarray, theta: np.ndarray, criter
     V, xi, theta : (k,) volumes [R0^3], Derjaguin factors, contact angles [rad].
     criterion : "exact" or "willett" (the smaller of Willett's and the exact gap).
     """
-    from pendular.particles.liquid import rupture_gap as willett_gap  # MERGE: bridge.scaling
+    from pendular.bridge.scaling import willett_gap
     from pendular.bridge.tables import rupture_gap
 
     V = np.asarray(V, dtype=np.float64)
