@@ -366,6 +366,7 @@ class Simulation:
         Scheme = get_integrator(self.integrator)
         pb = TransportProblem(self._net, self.table, self.params, model=self.model, backend=self.backend,
                               atol=self.atol)
+        pb.event = self._at_rupture_gap
         scheme = Scheme(pb)
         pb.adopt(st)
         if rec.n_recorded == 0:
@@ -400,6 +401,7 @@ class Simulation:
                         rhs_seg0 = st.n_rhs
                         pb = TransportProblem(self._net, self.table, self.params, model=self.model,
                                               backend=self.backend, atol=self.atol)
+                        pb.event = self._at_rupture_gap
                         scheme = Scheme(pb)
                         pb.adopt(st)
                         continue
@@ -460,6 +462,16 @@ class Simulation:
         self.recorder.record(st, self.liquid.ids, self.liquid.film_total())
         for f in observers:
             f(st.t, st)
+
+    def _at_rupture_gap(self, st, k: int) -> bool:
+        """Whether live bridge ``k`` is at its rupture gap in the committed state ``st``."""
+        if self._uniform:
+            return False
+        i = int(self.liquid.ids[k])
+        if not self.S[i] > 0:
+            return False
+        s_star = rupture_gaps(self.table, st.V[k:k + 1], self.xi[i:i + 1], st.theta[k:k + 1], "exact")[0]
+        return bool(self.S[i] >= AT_RUPTURE * s_star)
 
     def _rupture_at_failure(self, exc, st):
         """The state after rupturing the bridge(s) that stopped the integrator, or None if none did."""

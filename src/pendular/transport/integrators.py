@@ -93,6 +93,9 @@ class TransportProblem:
         make_fast = getattr(self.backend, "fast_path", None)
         self.fast = make_fast(tab, network, params) if make_fast is not None else None
         self._fast_kw = {} if self.fast is None else {"fast": self.fast}
+        #: ``event(st, index) -> bool``: whether the failed trial of bridge ``index`` is an event of
+        #: the engine (a bridge that reached its rupture gap) rather than a step that was too long.
+        self.event = None
 
     def adopt(self, st):
         """Put the sliding bridges of ``st`` on the fast path's own sliding branch (if one runs).
@@ -112,6 +115,18 @@ class TransportProblem:
             f"{_REASON.get(code, 'failure')} at bridge {index} (V = {st.V[index]:.6g}) "
             f"at t = {st.t:.9g}{when}; the last good state is kept",
             t=st.t, index=int(index), reason=_REASON.get(code, "failure"), state=None)
+
+    def check_event(self, st, index, code):
+        """Raise IntegrationError(reason="event") if the failed trial of ``index`` is an engine event.
+
+        A bridge whose trial left the table while its committed state lies at its rupture gap
+        has ruptured: the engine handles that at the committed state, instead of halving the
+        step down to round-off as it approaches the fold. Restores the committed pressures first.
+        """
+        if code == FAIL_TABLE and self.event is not None and self.event(st, int(index)):
+            self.restore_pressures(st)
+            raise IntegrationError(f"bridge {index} reached its rupture gap at t = {st.t:.9g}",
+                                   t=st.t, index=int(index), reason="event", state=None)
 
     def flux_prepare(self, P):
         """Bead sums (network) or the mean pressure (mean field) of pressures P."""
@@ -198,6 +213,7 @@ class ForwardEuler:
             bad, code = pb.trial(st, self.F, h, st.P)
             if bad < 0:
                 break
+            pb.check_event(st, bad, code)
             if code == FAIL_NONFINITE:
                 pb.restore_pressures(st)
                 pb.fail(st, bad, code)
@@ -335,6 +351,7 @@ class RKC2:
                 by_stop = False
             err, bad, code = self._attempt(st, h, s)
             if err is None:
+                pb.check_event(st, bad, code)
                 if code == FAIL_NONFINITE:
                     pb.restore_pressures(st)
                     pb.fail(st, bad, code)
