@@ -26,8 +26,9 @@ How the blocks are run (nothing is prepended, replaced or hidden):
 The commands run with the current environment: ``PATH`` starts with this interpreter's
 directory, ``MPLBACKEND=Agg``, and ``PENDULAR_CACHE_DIR`` and ``PYTHONPATH`` are passed on.
 Each command may take ``PENDULAR_DOCS_TIMEOUT`` seconds (default 600; a guard against hangs).
-The documented budget is about 60 s a command: make a slower README command cheaper, or
-mark it. Failures show the file, the block, the line and the tail of the output. The wall
+The documented budget is about 60 s a command: a slower one is reported as a warning (not a
+failure, because a first run on a fresh install also compiles the kernels); make it cheaper
+or mark it. Failures show the file, the block, the line and the tail of the output. The wall
 time of every command is printed (``pytest -s``).
 """
 
@@ -39,6 +40,7 @@ import shlex
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
 TIMEOUT = float(os.environ.get("PENDULAR_DOCS_TIMEOUT", "600"))
+BUDGET = 60.0   # seconds a documented command should take (warned above; first runs also compile)
 SKIP_MARK = "not run by the tests:"
 RUN_PREFIXES = ("pendular", "python")
 
@@ -155,6 +158,9 @@ def bash_block_failures(md: Path, index: int, block: Block, cwd: Path) -> list[s
             elif part.split()[0] in RUN_PREFIXES:
                 rc, out, wall = run_shell(part, cwd)
                 print(f"[{wall:7.1f} s, rc {rc}] {part}")
+                if wall > BUDGET:
+                    warnings.warn(f"{where}: took {wall:.0f} s (budget about {BUDGET:g} s): make it cheaper "
+                                  f"or mark it '# {SKIP_MARK} <reason>'", stacklevel=1)
                 if rc != 0:
                     failures.append(f"{where}\n  `{part}` exited with status {rc} after {wall:.1f} s; "
                                     f"output tail:\n{tail(out)}")
@@ -238,3 +244,24 @@ def test_readme_bash_block(index: int, block: Block, readme_dir: Path):
     failures = bash_block_failures(README, index, block, readme_dir)
     if failures:
         pytest.fail("\n\n".join(failures), pytrace=False)
+
+
+# ---------------------------------------------------------------------------------- the rules themselves
+def test_block_rules(tmp_path: Path):
+    """The runner's rules on a small page: comments, skips, pip syntax, pipelines, unknown commands."""
+    md = tmp_path / "page.md"
+    md.write_text("text\n\n```bash\n"
+                  "pip install \".[test]\" && python -c 'print(\"a # b\")'  # a comment\n"
+                  "python -c 'print(1)' | python -c 'import sys; assert sys.stdin.read() == \"1\\n\"'\n"
+                  "pendular --version  # not run by the tests: slow on purpose\n"
+                  "pytest -m slow\n"
+                  "make all\n"
+                  "python -c 'raise SystemExit(3)'\n"
+                  "```\n", encoding="utf-8")
+    (block,) = fenced_blocks(md)
+    assert block.lang == "bash" and block.start == 4 and len(block.lines) == 6
+    assert split_comment("python -c 'print(\"a # b\")'  # a comment") == ("python -c 'print(\"a # b\")'", "a comment")
+    failures = bash_block_failures(md, 1, block, tmp_path)
+    assert len(failures) == 2, failures
+    assert "line 8: make all" in failures[0] and "do not know" in failures[0]
+    assert "line 9:" in failures[1] and "status 3" in failures[1]
