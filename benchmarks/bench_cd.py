@@ -16,7 +16,10 @@ import time
 
 import numpy as np
 
-from pendular.particles import prepare as prep
+import importlib
+
+# the module itself (the package pendular.particles exports its function `prepare` under that name)
+prep = importlib.import_module("pendular.particles.prepare")
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem
 from pendular.particles.gauss_seidel import gs_solve_nb

@@ -109,7 +109,9 @@ class Simulation:
         self.network = network
         self.hysteresis = hysteresis
         self.table = table
+        # the name for the results file; a backend object (engine benchmarks) is kept for the kernels
         self.model, self.integrator, self.backend = model, integrator, backend
+        self.backend_name = backend if isinstance(backend, str) else getattr(backend, "name", type(backend).__name__)
         self.rupture, self.beyond, self.T0 = rupture, beyond, T0
         self.attrs: dict[str, Any] = dict(attrs or {})
         self.params = TransportParams(theta_r=hysteresis.theta_r, theta_a=hysteresis.theta_a,
@@ -517,7 +519,7 @@ class Simulation:
         st = self.state
         return {"n_bridges": int(self.network.n_bridges), "n_bridges_final": int(st.n_bridges),
                 "t_end": float(st.t), "integrator": self.integrator, "model": self.model,
-                "backend": self.backend, "rhs_evaluations": int(st.n_rhs),
+                "backend": self.backend_name, "rhs_evaluations": int(st.n_rhs),
                 "rhs_evaluations_run": int(n_rhs_run), "trial_evaluations": int(st.n_trials),
                 "n_steps": int(st.n_steps), "n_rejected": int(st.n_rejected), "wall_s": wall,
                 "bridge_steps_per_s": bridge_rhs_run / wall if wall > 0 else 0.0,

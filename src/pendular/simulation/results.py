@@ -72,7 +72,7 @@ class Results:
         attrs: dict[str, Any] = {
             "title": f"pendular {sim.model} run",
             "pendular_version": __version__,
-            "model": sim.model, "integrator": sim.integrator, "backend": sim.backend,
+            "model": sim.model, "integrator": sim.integrator, "backend": sim.backend_name,
             "theta_r": h.theta_r, "theta_a": h.theta_a, "dtheta_deg": math.degrees(h.dtheta),
             "n_beads": int(net.n_beads), "mean_coordination": float(net.mean_coordination()),
             "mean_volume": float(sim.V0[sim.V0 > 0].mean()), "volumes": sim.volume_source,
