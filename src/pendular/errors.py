@@ -34,5 +34,29 @@ def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool 
     return v
 
 
+def check_angle(name: str, value: float, lo: float = 0.0, hi: float = 1.5707963267948966) -> float:
+    """Return an angle [rad] in [lo, hi] as float, or raise :class:`DomainError` in rad and deg.
+
+    The Python API takes radians. A value above pi/2 is almost always a number of
+    degrees passed by mistake (no bridge of this model has such an angle), so the
+    message says so and gives ``math.radians(value)``.
+    """
+    import math
+
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DomainError(f"{name} = {value!r} is not a number (an angle in radians)") from None
+    if not math.isfinite(v):
+        raise DomainError(f"{name} = {value!r} is outside the allowed range [{lo:.6g}, {hi:.6g}] rad")
+    if v > math.pi / 2 and hi <= math.pi / 2:
+        raise DomainError(f"{name} = {v:g} rad is above pi/2; the Python API takes radians "
+                          f"(for {v:g} degrees pass math.radians({v:g}) = {math.radians(v):.6g})")
+    if not lo <= v <= hi:
+        raise DomainError(f"{name} = {v:.6g} rad ({math.degrees(v):.4g} deg) is outside the allowed range "
+                          f"[{lo:.6g}, {hi:.6g}] rad ([{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg)")
+    return v
+
+
 class OutputError(PendularError, OSError):
     """A file could not be written (full disk, read-only directory, ...); the message names the path."""

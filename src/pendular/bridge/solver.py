@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pendular.bridge import profile as _pr
-from pendular.errors import DomainError, NoSolutionError, check_range
+from pendular.errors import DomainError, NoSolutionError, check_angle, check_range
 
 THETA_MAX = math.radians(89.0)
 """Largest contact angle [rad] accepted by the sliding solver (the kernel works up to pi/2)."""
@@ -74,7 +74,7 @@ def solve_sliding(V: float, S: float, theta: float, *, tol: float = _pr.TOL) -> 
     exceed BETA_MAX.
     """
     V, S = _check_V_S(V, S)
-    theta = check_range("theta", theta, 0.0, THETA_MAX, unit="rad")
+    theta = check_angle("theta", theta, 0.0, THETA_MAX)
     out = _pr.sliding_nb(V, S, theta, -1.0, 0.0, tol)
     status = int(out[0])
     if status == _pr.BEYOND_RUPTURE:
@@ -103,7 +103,9 @@ def solve_pinned(V: float, S: float, beta: float, *, tol: float = _pr.TOL) -> Br
     for that contact line, or the bridge has ruptured).
     """
     V, S = _check_V_S(V, S)
-    beta = check_range("beta", beta, 0.0, BETA_MAX, lo_open=True, unit="rad")
+    beta = check_angle("beta", beta, 0.0, BETA_MAX)
+    if beta == 0.0:
+        raise DomainError(f"beta = 0 rad is outside the allowed range (0, {BETA_MAX:.6g}] rad")
     out = _pr.pinned_nb(V, S, beta, -1.0, 0.0, tol)
     status = int(out[0])
     if status != 0:
@@ -133,7 +135,7 @@ def rupture_gap_exact(V: float, theta: float, *, tol: float = _pr.TOL) -> float:
 def rupture_bridge(V: float, theta: float, *, tol: float = _pr.TOL) -> tuple[float, BridgeSolution]:
     """(S*, the marginally stable bridge at S*) for volume V [R^3] and contact angle theta [rad]."""
     V = check_range("V", V, 0.0, math.inf, lo_open=True, hi_open=True, unit="R^3")
-    theta = check_range("theta", theta, 0.0, THETA_MAX, unit="rad")
+    theta = check_angle("theta", theta, 0.0, THETA_MAX)
     out = _pr.rupture_nb(V, theta, tol)
     if int(out[0]) != 0:
         raise NoSolutionError(
@@ -151,7 +153,7 @@ def rupture_gap_willett(V: float, theta: float) -> float:
     from pendular.bridge.scaling import willett_gap  # the formula's one place (scaling imports this module)
 
     V = check_range("V", V, 0.0, math.inf, lo_open=True, hi_open=True, unit="R^3")
-    theta = check_range("theta", theta, 0.0, math.pi, unit="rad")
+    theta = check_angle("theta", theta, 0.0, math.pi / 2)
     return float(willett_gap(V, theta))
 
 

@@ -14,30 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pendular.errors import ConfigError, DomainError
+from pendular.errors import ConfigError, DomainError, check_angle
 
-__all__ = ["Hysteresis", "ExponentialVolumes", "check_angle"]
+__all__ = ["Hysteresis", "ExponentialVolumes", "check_angle", "THETA_MAX"]
 
 #: Largest contact angle a run accepts [rad] (the default table's theta range ends at 85 deg).
 THETA_MAX = math.radians(85.0)
-
-
-def check_angle(name: str, value: float, lo: float = 0.0, hi: float = THETA_MAX) -> float:
-    """Return ``float(value)`` [rad] in [lo, hi], or raise naming the value in rad and deg."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DomainError(f"{name} = {value!r} is not a number (an angle in radians)") from None
-    if not math.isfinite(v):
-        raise DomainError(f"{name} = {value!r} is outside the allowed range "
-                          f"[{lo:.4g}, {hi:.4g}] rad")
-    if v > math.pi / 2:
-        raise DomainError(f"{name} = {v:g} rad is above pi/2; the Python API takes radians "
-                          f"(for {v:g} degrees pass math.radians({v:g}) = {math.radians(v):.6g})")
-    if not lo <= v <= hi:
-        raise DomainError(f"{name} = {v:.6g} rad ({math.degrees(v):.4g} deg) is outside the allowed range "
-                          f"[{lo:.6g}, {hi:.6g}] rad ([{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg)")
-    return v
 
 
 @dataclass(frozen=True)
@@ -52,8 +34,8 @@ class Hysteresis:
     theta_a: float
 
     def __post_init__(self) -> None:
-        tr = check_angle("theta_r", self.theta_r)
-        ta = check_angle("theta_a", self.theta_a)
+        tr = check_angle("theta_r", self.theta_r, 0.0, THETA_MAX)
+        ta = check_angle("theta_a", self.theta_a, 0.0, THETA_MAX)
         if ta < tr:
             raise DomainError(f"theta_a = {ta:.6g} rad ({math.degrees(ta):.4g} deg) is outside the allowed "
                               f"range [theta_r = {tr:.6g} rad, {THETA_MAX:.6g} rad]")

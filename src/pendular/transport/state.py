@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pendular.errors import ConfigError, DomainError, check_range
+from pendular.errors import ConfigError, DomainError, check_angle, check_range
 
 __all__ = ["TransportParams", "TransportState", "initial_state", "IntegrationError"]
 
@@ -60,8 +60,8 @@ class TransportParams:
     rho_safety: float = 1.2
 
     def __post_init__(self):
-        check_range("theta_r", self.theta_r, 0.0, np.pi / 2, hi_open=True, unit="rad")
-        check_range("theta_a", self.theta_a, self.theta_r, np.pi / 2, hi_open=True, unit="rad")
+        check_angle("theta_r", self.theta_r, 0.0, np.nextafter(np.pi / 2, 0.0))
+        check_angle("theta_a", self.theta_a, self.theta_r, np.nextafter(np.pi / 2, 0.0))
         check_range("C_meanfield", self.C_meanfield, 0.0, np.inf, lo_open=True)
         check_range("rtol", self.rtol, 1e-14, 1.0)
         if self.atol is not None:
