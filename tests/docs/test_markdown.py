@@ -246,6 +246,20 @@ def test_readme_bash_block(index: int, block: Block, readme_dir: Path):
         pytest.fail("\n\n".join(failures), pytrace=False)
 
 
+def test_readme_python_blocks(tmp_path: Path):
+    """The README's Python blocks, in order, as one script (as the tutorials)."""
+    code, spans = script_of(README)
+    assert spans, "README.md has no ```python block"
+    link_repo(tmp_path, ("tests/data",))
+    script = tmp_path / "readme.py"
+    script.write_text(code, encoding="utf-8")
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=environment(), capture_output=True,
+                       text=True, timeout=TIMEOUT)
+    if p.returncode != 0:
+        pytest.fail(f"README.md failed at {locate(p.stderr, script, spans)}\nstderr tail:\n{tail(p.stderr)}",
+                    pytrace=False)
+
+
 # ---------------------------------------------------------------------------------- the rules themselves
 def test_block_rules(tmp_path: Path):
     """The runner's rules on a small page: comments, skips, pip syntax, pipelines, unknown commands."""
