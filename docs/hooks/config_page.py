@@ -9,24 +9,17 @@ installed copy of pendular.
 from __future__ import annotations
 
 import importlib
-import logging
 import sys
 from pathlib import Path
 
 MARKER = "<!-- pendular:config-schema -->"
 SRC = Path(__file__).resolve().parents[2] / "src"
-log = logging.getLogger("mkdocs.hooks.config_page")
 
 
 def _schema() -> str:
     if str(SRC) not in sys.path:
         sys.path.insert(0, str(SRC))
-    config = importlib.import_module("pendular.config")
-    if hasattr(config, "schema_markdown"):
-        return config.schema_markdown()
-    # Until schema_markdown lands (issue 10, config schema), render the older key list verbatim.
-    log.info("pendular.config has no schema_markdown(); using describe_keys()")
-    return "```toml\n" + config.describe_keys() + "\n```\n"
+    return importlib.import_module("pendular.config").schema_markdown()
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
