@@ -29,8 +29,8 @@ import numpy as np
 from pendular.errors import ConfigError, DomainError
 from pendular.simulation import ExponentialVolumes, Hysteresis, OutputGrid, Results, RunFailed, Simulation
 
-__all__ = ["build_source", "simulation_from_config", "simulation_from_checkpoint", "run_config",
-           "run_sweep", "late_sigma_v2", "bench", "integrator_names", "RESTART_MUTABLE", "RunFailed"]
+__all__ = ["build_source", "prepared_bed", "output_grid", "simulation_from_config", "simulation_from_checkpoint",
+           "run_config", "run_sweep", "late_sigma_v2", "bench", "integrator_names", "RESTART_MUTABLE", "RunFailed"]
 
 Log = Callable[[str], None]
 
@@ -138,21 +138,44 @@ def _bed(cfg, log: Log):
     path = cfg.network.path
     if cfg.network.source == "bed":
         return read_bed(path)
+    return prepared_bed(cfg.prepare, path or None, progress=cfg.runtime.progress, log=log)
+
+
+def prepared_bed(cfg, path: str | os.PathLike[str] | None = None, *, progress: bool = False,
+                 log: Log = _quiet):
+    """The bed that ``cfg`` prepares: read from ``path`` if that file exists and was made with the same
+    configuration, else prepared (and written to ``path`` if given).
+
+    ``cfg``: a :class:`pendular.particles.prepare.PrepareConfig`, a ``[prepare]`` section
+    (:class:`pendular.config.schema.PrepareSection`) or a :class:`RunConfig` (its ``[prepare]``).
+    A file made with another configuration is replaced.
+    """
     from dataclasses import asdict
 
+    from pendular.io.beds import read_bed
     from pendular.particles.prepare import prepare
 
-    pcfg = cfg.prepare.to_prepare_config()
+    if hasattr(cfg, "prepare") and hasattr(cfg, "network"):   # a RunConfig
+        cfg = cfg.prepare
+    pcfg = cfg.to_prepare_config() if hasattr(cfg, "to_prepare_config") else cfg
     if path and Path(path).is_file():
         bed = read_bed(path)
         if bed.config == asdict(pcfg):
             log(f"using the prepared bed {path} (same [prepare] section)")
             return bed
+        log(f"the bed {path} was prepared with another configuration; preparing it again")
     log(f"preparing a bed of {pcfg.n_beads} beads ({pcfg.cycles} cycles)")
-    bed = prepare(pcfg, progress=cfg.runtime.progress)
+    bed = prepare(pcfg, progress=progress)
     if path:
         bed.save(path)
     return bed
+
+
+def output_grid(cfg) -> OutputGrid:
+    """The :class:`OutputGrid` of ``cfg``'s ``[output]`` section."""
+    o = cfg.output
+    return OutputGrid(n_times=o.n_times, t_first=o.t_first, pdf_times=tuple(o.pdf_times),
+                      n_volume_bins=o.n_volume_bins, n_initial_bins=o.n_initial_bins)
 
 
 # ---------------------------------------------------------------------------------- engine
@@ -250,8 +273,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
         log(f"{sim.n_ruptured_beyond} bridges started beyond their rupture gap and ruptured "
             f"(liquid given to their neighbours)")
     o = cfg.output
-    grid = OutputGrid(n_times=o.n_times, t_first=o.t_first, pdf_times=tuple(o.pdf_times),
-                      n_volume_bins=o.n_volume_bins, n_initial_bins=o.n_initial_bins)
+    grid = output_grid(cfg)
     meta = {"config_toml": config_to_toml(cfg), "pendular_version": __version__}
     try:
         res = sim.run(cfg.integrator.t_end, output=grid, checkpoint=o.checkpoint or None,
