@@ -11,11 +11,12 @@ import json
 import math
 from pathlib import Path
 
+from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.io.packings import read_prepared
-from pendular.io.results import write_results
 from pendular.config import load_experiment
-from pendular.setup_a import prepared_bed, run_bed
+from pendular.io.beds import read_bed
+from pendular.runs import output_grid, prepared_bed
+from pendular.simulation import Hysteresis, Simulation
 
 HERE = Path(__file__).resolve().parent
 
@@ -33,22 +34,23 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     exp = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles},
                           integrator={"t_end": args.t_end})
-    cfg = exp.prepare.to_prepare_config()
-    run = {"theta_r_deg": exp.hysteresis.theta_r_deg, "dtheta_deg": exp.sweep.dtheta_deg, "models": exp.sweep.models,
-           "t_end": exp.integrator.t_end, "rtol": exp.integrator.rtol, "T0_s": exp.output.T0_s,
-           "n_times": exp.output.n_times}
+    progress = not args.no_progress
     # a given bed file is used as it is; otherwise results/bed.nc is reused only if made with this config
-    bed = (read_prepared(args.bed) if args.bed
-           else prepared_bed(cfg, out / "bed.nc", progress=not args.no_progress))
+    bed = read_bed(args.bed) if args.bed else prepared_bed(exp, out / "bed.nc", progress=progress)
+    table = load_table(exp.table.preset, progress=progress)
+    it, h = exp.integrator, exp.hysteresis
     result: dict = {"bed": bed.summary(), "runs": []}
-    for dth in run["dtheta_deg"]:
-        for model in run["models"]:
-            ds = run_bed(bed, theta_r=math.radians(run["theta_r_deg"]),
-                         theta_a=math.radians(run["theta_r_deg"] + dth), t_end=run["t_end"], model=model,
-                         T0=run["T0_s"], n_times=run["n_times"], rtol=run["rtol"],
-                         progress=not args.no_progress)
+    for dth in exp.sweep.dtheta_deg:
+        for model in exp.sweep.models:
+            sim = Simulation.from_bed(bed, Hysteresis(h.theta_r, math.radians(h.theta_r_deg + dth)), model=model,
+                                      integrator=it.name, table=table, rtol=it.rtol,
+                                      atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
+                                      beyond=exp.events.beyond, T0=exp.output.T0_s,
+                                      conductance=exp.transport.conductance)
+            res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
             path = out / f"{model}_dtheta{dth:g}.nc"
-            write_results(ds, path)
+            res.write(path)
+            ds = res.dataset
             fr = an.mode_fractions(ds)
             fig = an.plot_pdfs_theta_modes(ds, out / f"pdfs_theta_modes_{model}_dtheta{dth:g}.png")
             result["runs"].append({"dtheta_deg": dth, "model": model, "file": str(path), "figure": str(fig),

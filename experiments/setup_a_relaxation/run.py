@@ -15,11 +15,12 @@ import sys
 import time
 from pathlib import Path
 
+from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.io.packings import read_prepared
-from pendular.io.results import write_results
 from pendular.config import load_experiment
-from pendular.setup_a import prepared_bed, run_bed
+from pendular.io.beds import read_bed
+from pendular.runs import output_grid, prepared_bed
+from pendular.simulation import Hysteresis, Simulation
 
 HERE = Path(__file__).resolve().parent
 
@@ -37,30 +38,31 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     exp = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles},
                           integrator={"t_end": args.t_end})
-    cfg = exp.prepare.to_prepare_config()
-    run = {"theta_r_deg": exp.hysteresis.theta_r_deg, "dtheta_deg": exp.sweep.dtheta_deg, "models": exp.sweep.models,
-           "t_end": exp.integrator.t_end, "rtol": exp.integrator.rtol, "T0_s": exp.output.T0_s,
-           "n_times": exp.output.n_times}
+    progress = not args.no_progress
     # a given bed file is used as it is; otherwise results/bed.nc is reused only if made with this config
-    bed = (read_prepared(args.bed) if args.bed
-           else prepared_bed(cfg, out / "bed.nc", progress=not args.no_progress))
+    bed = read_bed(args.bed) if args.bed else prepared_bed(exp, out / "bed.nc", progress=progress)
+    table = load_table(exp.table.preset, progress=progress)
+    it, h = exp.integrator, exp.hysteresis
     runs: dict[float, dict] = {}
     result: dict = {"bed": bed.summary(), "runs": []}
-    for dth in run["dtheta_deg"]:
-        for model in run["models"]:
+    for dth in exp.sweep.dtheta_deg:
+        for model in exp.sweep.models:
             t0 = time.perf_counter()
-            ds = run_bed(bed, theta_r=math.radians(run["theta_r_deg"]),
-                         theta_a=math.radians(run["theta_r_deg"] + dth), t_end=run["t_end"], model=model,
-                         T0=run["T0_s"], n_times=run["n_times"], rtol=run["rtol"],
-                         progress=not args.no_progress)
+            sim = Simulation.from_bed(bed, Hysteresis(h.theta_r, math.radians(h.theta_r_deg + dth)), model=model,
+                                      integrator=it.name, table=table, rtol=it.rtol,
+                                      atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
+                                      beyond=exp.events.beyond, T0=exp.output.T0_s,
+                                      conductance=exp.transport.conductance)
+            res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
             path = out / f"{model}_dtheta{dth:g}.nc"
-            write_results(ds, path)
+            res.write(path)
+            ds = res.dataset
             runs.setdefault(dth, {})[model] = ds
             spread = an.bin_spread(ds)
             result["runs"].append({
                 "dtheta_deg": dth, "model": model, "file": str(path), "wall_s": time.perf_counter() - t0,
                 "n_bridges": ds.attrs["n_bridges"], "n_ruptured_beyond": ds.attrs["n_ruptured_beyond"],
-                "n_ruptured_run": ds.attrs["n_ruptured_run"], "liquid_drift": ds.attrs["liquid_drift_run"],
+                "n_ruptured_run": ds.attrs["n_ruptured_run"], "liquid_drift": float(abs(ds["volume_drift"].values).max()),
                 "sigma_p2_0": float(ds["sigma_p2"].values[0]), "sigma_p2_end": float(ds["sigma_p2"].values[-1]),
                 "sigma_v2_0": float(ds["sigma_v2"].values[0]), "sigma_v2_end": float(ds["sigma_v2"].values[-1]),
                 "bin_spread_0": float(spread[0]), "bin_spread_end": float(spread[-1])})

@@ -12,10 +12,11 @@ import json
 import math
 from pathlib import Path
 
+from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.io.results import write_results
-from pendular.config import load_experiment
-from pendular.setup_a import prepared_bed, run_bed
+from pendular.config import load_experiment, replace_sections
+from pendular.runs import output_grid, prepared_bed
+from pendular.simulation import Hysteresis, Simulation
 
 HERE = Path(__file__).resolve().parent
 
@@ -32,20 +33,25 @@ def main(argv: list[str] | None = None) -> dict:
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rp = [float(x) for x in args.r_pol.split(",")] if args.r_pol else None
-    exp = load_experiment(HERE / "config.toml", integrator={"t_end": args.t_end}, sweep={"r_pol": rp})
-    run = {"theta_r_deg": exp.hysteresis.theta_r_deg, "r_pol": exp.sweep.r_pol, "t_end": exp.integrator.t_end,
-           "rtol": exp.integrator.rtol, "T0_s": exp.output.T0_s, "n_times": exp.output.n_times}
+    exp = load_experiment(HERE / "config.toml", integrator={"t_end": args.t_end}, sweep={"r_pol": rp},
+                          prepare={"n_beads": args.n_beads, "cycles": args.cycles})
+    progress = not args.no_progress
+    table = load_table(exp.table.preset, progress=progress)
+    it = exp.integrator
+    th = exp.hysteresis.theta_r      # dtheta = 0: theta_a = theta_r
     runs = {}
     result: dict = {"runs": []}
-    for r in run["r_pol"]:
-        cfg = load_experiment(HERE / "config.toml", prepare={"n_beads": args.n_beads, "cycles": args.cycles,
-                                                             "r_pol": r}).prepare.to_prepare_config()
-        bed = prepared_bed(cfg, out / f"bed_rpol{r:g}.nc", progress=not args.no_progress)
-        th = math.radians(run["theta_r_deg"])
-        ds = run_bed(bed, theta_r=th, theta_a=th, t_end=run["t_end"], model="network", T0=run["T0_s"],
-                     n_times=run["n_times"], rtol=run["rtol"], progress=not args.no_progress)
+    for r in exp.sweep.r_pol:
+        bed = prepared_bed(replace_sections(exp, prepare={"r_pol": r}), out / f"bed_rpol{r:g}.nc",
+                           progress=progress)
+        sim = Simulation.from_bed(bed, Hysteresis(th, th), model="network", integrator=it.name, table=table,
+                                  rtol=it.rtol, atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
+                                  beyond=exp.events.beyond, T0=exp.output.T0_s,
+                                  conductance=exp.transport.conductance)
+        res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
         path = out / f"network_rpol{r:g}.nc"
-        write_results(ds, path)
+        res.write(path)
+        ds = res.dataset
         runs[r] = ds
         result["runs"].append({"r_pol": r, "file": str(path), "n_bridges": ds.attrs["n_bridges"],
                                "mean_V": float(ds["mean_V"].values[0]),
