@@ -20,7 +20,7 @@ import numpy as np
 from pendular.analysis import setup_a as an
 from pendular.config import load_experiment
 from pendular.particles.prepare import PrepareConfig
-from pendular.setup_a import prepared_bed
+from pendular.runs import prepared_bed
 
 HERE = Path(__file__).resolve().parent
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from pendular.analysis.plots import fit_power_law, plot_sweep, plot_variances
 from pendular.io.results import open_results
-from pendular.setups import late_sigma_v2
+from pendular.runs import late_sigma_v2
 
 HERE = Path(__file__).resolve().parent
 

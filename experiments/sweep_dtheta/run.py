@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from pendular.config import load_config
-from pendular.setups import integrator_names, run_sweep
+from pendular.runs import integrator_names, run_sweep
 
 HERE = Path(__file__).resolve().parent
 DTHETA_DEG = "0,4,8,15,25"
