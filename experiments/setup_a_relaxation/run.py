@@ -17,9 +17,9 @@ from pathlib import Path
 
 from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.config import load_experiment
+from pendular.config import config_to_toml, load_experiment, replace_options
 from pendular.io.beds import read_bed
-from pendular.runs import output_grid, prepared_bed
+from pendular.runs import bed_attrs, output_grid, prepared_bed
 from pendular.simulation import Hysteresis, Simulation
 
 HERE = Path(__file__).resolve().parent
@@ -43,16 +43,19 @@ def main(argv: list[str] | None = None) -> dict:
     bed = read_bed(args.bed) if args.bed else prepared_bed(exp, out / "bed.nc", progress=progress)
     table = load_table(exp.table.preset, progress=progress)
     it, h = exp.integrator, exp.hysteresis
+    source = {**bed_attrs(bed), "source": str(args.bed or out / "bed.nc")}
     runs: dict[float, dict] = {}
     result: dict = {"bed": bed.summary(), "runs": []}
     for dth in exp.sweep.dtheta_deg:
         for model in exp.sweep.models:
             t0 = time.perf_counter()
+            run_cfg = replace_options(exp, theta_a=h.theta_r_deg + dth, model=model)   # what this run is
             sim = Simulation.from_bed(bed, Hysteresis(h.theta_r, math.radians(h.theta_r_deg + dth)), model=model,
                                       integrator=it.name, table=table, rtol=it.rtol,
                                       atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
                                       beyond=exp.events.beyond, T0=exp.output.T0_s,
-                                      conductance=exp.transport.conductance)
+                                      conductance=exp.transport.conductance,
+                                      attrs={**source, "config_toml": config_to_toml(run_cfg)})
             res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
             path = out / f"{model}_dtheta{dth:g}.nc"
             res.write(path)
@@ -62,7 +65,8 @@ def main(argv: list[str] | None = None) -> dict:
             result["runs"].append({
                 "dtheta_deg": dth, "model": model, "file": str(path), "wall_s": time.perf_counter() - t0,
                 "n_bridges": ds.attrs["n_bridges"], "n_ruptured_beyond": ds.attrs["n_ruptured_beyond"],
-                "n_ruptured_run": ds.attrs["n_ruptured_run"], "liquid_drift": float(abs(ds["volume_drift"].values).max()),
+                "n_ruptured_run": ds.attrs["n_ruptured_run"],
+                "liquid_drift": float(abs(ds["volume_drift"].values).max()),   # bridges + films, whole run
                 "sigma_p2_0": float(ds["sigma_p2"].values[0]), "sigma_p2_end": float(ds["sigma_p2"].values[-1]),
                 "sigma_v2_0": float(ds["sigma_v2"].values[0]), "sigma_v2_end": float(ds["sigma_v2"].values[-1]),
                 "bin_spread_0": float(spread[0]), "bin_spread_end": float(spread[-1])})

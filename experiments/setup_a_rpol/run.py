@@ -14,8 +14,8 @@ from pathlib import Path
 
 from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.config import load_experiment, replace_sections
-from pendular.runs import output_grid, prepared_bed
+from pendular.config import config_to_toml, load_experiment, replace_options, replace_sections
+from pendular.runs import bed_attrs, output_grid, prepared_bed
 from pendular.simulation import Hysteresis, Simulation
 
 HERE = Path(__file__).resolve().parent
@@ -42,12 +42,16 @@ def main(argv: list[str] | None = None) -> dict:
     runs = {}
     result: dict = {"runs": []}
     for r in exp.sweep.r_pol:
-        bed = prepared_bed(replace_sections(exp, prepare={"r_pol": r}), out / f"bed_rpol{r:g}.nc",
-                           progress=progress)
+        run_cfg = replace_options(replace_sections(exp, prepare={"r_pol": r}), theta_a=exp.hysteresis.theta_r_deg,
+                                  model="network")     # what this run is: dtheta = 0 on the r_pol bed
+        bed_path = out / f"bed_rpol{r:g}.nc"
+        bed = prepared_bed(run_cfg, bed_path, progress=progress)
         sim = Simulation.from_bed(bed, Hysteresis(th, th), model="network", integrator=it.name, table=table,
                                   rtol=it.rtol, atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
                                   beyond=exp.events.beyond, T0=exp.output.T0_s,
-                                  conductance=exp.transport.conductance)
+                                  conductance=exp.transport.conductance,
+                                  attrs={**bed_attrs(bed), "source": str(bed_path),
+                                         "config_toml": config_to_toml(run_cfg)})
         res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
         path = out / f"network_rpol{r:g}.nc"
         res.write(path)

@@ -29,8 +29,9 @@ import numpy as np
 from pendular.errors import ConfigError, DomainError
 from pendular.simulation import ExponentialVolumes, Hysteresis, OutputGrid, Results, RunFailed, Simulation
 
-__all__ = ["build_source", "prepared_bed", "output_grid", "simulation_from_config", "simulation_from_checkpoint",
-           "run_config", "run_sweep", "late_sigma_v2", "bench", "integrator_names", "RESTART_MUTABLE", "RunFailed"]
+__all__ = ["build_source", "prepared_bed", "bed_attrs", "output_grid", "simulation_from_config",
+           "simulation_from_checkpoint", "run_config", "run_sweep", "late_sigma_v2", "bench", "integrator_names",
+           "RESTART_MUTABLE", "RunFailed"]
 
 Log = Callable[[str], None]
 
@@ -112,14 +113,7 @@ def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
         bed = _bed(cfg, log)
         network = bed.to_network(conductance=cfg.transport.conductance)
         attrs["source"] = str(net_cfg.path) if net_cfg.path else "prepare"
-        if "R0_m" in getattr(bed, "stats", {}):
-            attrs["R0"] = float(bed.stats["R0_m"])
-        import json
-
-        attrs["bed_config_json"] = json.dumps(bed.config, default=str)
-        for k, v in bed.stats.items():
-            if isinstance(v, (bool, int, float, np.floating, np.integer)):
-                attrs[f"prepare_{k}"] = v
+        attrs.update(bed_attrs(bed))
         log(f"bed {attrs['source']}: {bed.n_beads} beads, {bed.n_bridges} bridges")
     else:  # pragma: no cover - the schema allows only the four
         raise ConfigError(f"network.source = {src!r} is not one of lattice, packing, bed, prepare")
@@ -129,6 +123,20 @@ def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
             raise ConfigError("liquid.distribution = 'bed' needs network.source = 'bed' or 'prepare'")
         volumes, films = bed.V, bed.film
     return {"network": network, "volumes": volumes, "films": films, "attrs": attrs, "bed": bed}
+
+
+def bed_attrs(bed) -> dict[str, Any]:
+    """Results-file attributes of a prepared bed: R0 [m], bed_config_json and prepare_<stat> (its statistics)."""
+    import json
+
+    attrs: dict[str, Any] = {}
+    if "R0_m" in getattr(bed, "stats", {}):
+        attrs["R0"] = float(bed.stats["R0_m"])
+    attrs["bed_config_json"] = json.dumps(bed.config, default=str)
+    for k, v in bed.stats.items():
+        if isinstance(v, (bool, int, float, np.floating, np.integer)):
+            attrs[f"prepare_{k}"] = v
+    return attrs
 
 
 def _bed(cfg, log: Log):
