@@ -18,7 +18,7 @@ def test_run_on_prepared_bed_conserves_liquid_and_relaxes(tmp_path):
     r = CliRunner().invoke(main, ["run", "--bed", str(bed), "--theta-r", "7", "--theta-a", "7", "--t-end", "1",
                                   "--out", str(out), "--json", "--no-progress"], catch_exceptions=False)
     assert r.exit_code == 0, r.output
-    d = json.loads(r.output)
+    d = json.loads(r.stdout)
     assert abs(d["volume_drift"]) < 1e-10
     ds = xr.open_dataset(out)
     # Without hysteresis the pressures equalise by orders of magnitude.

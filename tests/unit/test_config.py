@@ -636,8 +636,16 @@ def test_each_option_maps_to_its_key(opt, value, key, stored):
     assert changed == expect
 
 
+def test_distribution_option_goes_with_a_bed():
+    # --bed without --mean-volume runs on the bed's own volumes (the CLI sets distribution = "bed")
+    cfg = config_from_options(bed="b.nc", distribution="bed")
+    assert cfg.liquid.distribution == "bed" and cfg.network.source == "bed"
+    with pytest.raises(ConfigError, match="distribution"):
+        config_from_options(distribution="bed")          # the lattice has no bed volumes
+
+
 def test_option_list_is_complete():
-    assert set(OPTION_KEYS) == {o[0] for o in OPTIONS}
+    assert set(OPTION_KEYS) == {o[0] for o in OPTIONS} | {"distribution"}
 
 
 def test_packing_and_bed_options_set_the_source():

@@ -45,8 +45,9 @@ class RunFailed(PendularError):
 
 
 def _per_bridge(a: np.ndarray, n: int) -> np.ndarray:
+    """A per-bridge view of a (n,) or uniform (1,) network parameter (no copy for the uniform case)."""
     a = np.asarray(a, dtype=np.float64)
-    return np.full(n, float(a[0])) if a.size == 1 else a
+    return np.broadcast_to(a, (n,)) if a.size == 1 else a
 
 
 class Simulation:
@@ -121,17 +122,17 @@ class Simulation:
             and np.asarray(network.xi).size == 1
         self.S = _per_bridge(network.S, n)
         self.xi = _per_bridge(network.xi, n)
-        self.liquid = Liquid(*self._ends(), network.n_beads, films)
+        self.liquid = Liquid(self._ends, n, network.n_beads, films)
         self.n_redrawn = 0
         self.volume_source = "given"
         V0 = self._initial_volumes(volumes) if _state is None else np.array(_state.V, dtype=np.float64)
         self.n_ruptured_beyond = self._rupture_beyond(V0) if _state is None else 0
         self.n_ruptured_run = 0
         self._net = self._live_network()
-        ids = self.liquid.ids
         from pendular.transport import initial_state
 
-        self.state = (initial_state(self._net, table, self.params, volumes=V0[ids], backend=backend)
+        V_live = V0 if self.liquid.all_alive else V0[self.liquid.ids]
+        self.state = (initial_state(self._net, table, self.params, volumes=V_live, backend=backend)
                       if _state is None else _state)
         self.V0 = V0.copy()           # volumes at t = 0 after the rupture of bridges beyond their gap
         self.total0 = float(self.state.V.sum()) + self.liquid.film_total()
@@ -237,12 +238,12 @@ class Simulation:
 
     def _live_network(self):
         """The network of the existing bridges (the original object while none has ruptured)."""
-        if self.liquid.alive.all():
+        if self.liquid.all_alive:
             return self.network
         from pendular.network.core import make_network
 
         ids = self.liquid.ids
-        a, b = self.liquid.bead_a[ids], self.liquid.bead_b[ids]
+        a, b = (x[ids] for x in self.liquid.ends())
         C = getattr(self.network, "conductance", 1.0)
         net = make_network(a, b, self.network.n_beads, S=self.S[ids], xi=self.xi[ids], conductance=C,
                            box=getattr(self.network, "box", (0, 0, 0)),
@@ -287,9 +288,14 @@ class Simulation:
                     or (film.size and film.min() < 0):
                 raise ConfigError("checkpoint liquid/alive must be booleans and liquid/film finite volumes >= 0")
             self.liquid.restore(liquid)
-            ids = self.liquid.ids
-            validate_payload(payload, n_bridges=ids.size, table=self.table, theta_r=self.params.theta_r,
-                             theta_a=self.params.theta_a, S=self.S[ids], xi=self.xi[ids], source=source)
+            if self.liquid.all_alive:
+                S_live, xi_live = self.S, self.xi
+            else:
+                ids = self.liquid.ids
+                S_live, xi_live = self.S[ids], self.xi[ids]
+            validate_payload(payload, n_bridges=self.liquid.n_alive, table=self.table,
+                             theta_r=self.params.theta_r, theta_a=self.params.theta_a, S=S_live, xi=xi_live,
+                             source=source)
             st = TransportState.from_dict(payload["state"])
             recorder = Recorder.from_dict(payload["recorder"])
             grid = np.asarray(payload["grid"], dtype=np.float64)
@@ -340,8 +346,9 @@ class Simulation:
                 raise ConfigError("run() needs t_end [T0]")
             self.grid, pdf = self._first_grid(float(t_end), output, pdf_times)
             go = OutputGrid() if not isinstance(output, OutputGrid) else output
-            ids0 = self.liquid.ids
-            self.recorder = Recorder(self.V0[ids0], ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins)
+            ids0 = None if self.liquid.all_alive else self.liquid.ids
+            V0 = self.V0 if ids0 is None else self.V0[ids0]
+            self.recorder = Recorder(V0, ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins)
         elif t_end is not None and t_end > self.grid[-1]:
             self.grid = OutputGrid.extend(self.grid, float(t_end))
             self.recorder.pdf_times = np.append(self.recorder.pdf_times, float(t_end))   # a PDF at the new end
@@ -461,7 +468,7 @@ class Simulation:
         return grid, pdf
 
     def _record(self, st, observers: Sequence[Observer]) -> None:
-        self.recorder.record(st, self.liquid.ids, self.liquid.film_total())
+        self.recorder.record(st, None if self.liquid.all_alive else self.liquid.ids, self.liquid.film_total())
         for f in observers:
             f(st.t, st)
 
@@ -493,7 +500,7 @@ class Simulation:
         if not ratio[q] >= AT_RUPTURE:
             return None
         local = [q] + [int(k) for k in np.flatnonzero(ratio >= FOLD_RATIO) if k != q]
-        V = np.zeros(self.liquid.alive.size)
+        V = np.zeros(self.liquid.n_bridges)
         V[ids] = st.V
         got = self.liquid.rupture(ids[local], V)
         self.n_ruptured_run += len(local)

@@ -61,36 +61,59 @@ def rupture_gaps(table, V: np.ndarray, xi: np.ndarray, theta: np.ndarray, criter
 class Liquid:
     """Which bridges exist and where the rest of the liquid is held (films on beads).
 
-    bead_a, bead_b : (n,) beads of every bridge the run started with; n_beads;
-    films : (n_beads,) initial film volumes [R0^3] (default none).
-    ``alive`` (n,) bool marks existing bridges; ``film`` (n_beads,) the films.
+    ends : a callable returning (bead_a, bead_b), the beads of every bridge the run
+        started with; it is called only at the first rupture (a lattice run never builds
+        its explicit incidence). n_bridges, n_beads; films : (n_beads,) initial film
+        volumes [R0^3] (default none).
+    ``alive`` (n,) bool marks existing bridges (None while all exist); ``film`` (n_beads,).
     """
 
-    def __init__(self, bead_a: np.ndarray, bead_b: np.ndarray, n_beads: int, films=None):
-        self.bead_a = np.asarray(bead_a, dtype=np.int64)
-        self.bead_b = np.asarray(bead_b, dtype=np.int64)
-        n = self.bead_a.size
-        self.alive = np.ones(n, bool)
+    def __init__(self, ends, n_bridges: int, n_beads: int, films=None):
+        if isinstance(ends, tuple):
+            pair = ends
+            ends = lambda: pair  # noqa: E731 - a fixed incidence
+        self._ends = ends
+        self.n_bridges = int(n_bridges)
+        self.n_beads = int(n_beads)
+        self.alive: np.ndarray | None = None
         if films is None:
-            self.film = np.zeros(int(n_beads))
+            self.film = np.zeros(self.n_beads)
         else:
             f = np.array(films, dtype=np.float64).ravel()
-            if f.size != n_beads or not np.all(np.isfinite(f)) or (f.size and f.min() < 0):
-                raise DomainError(f"films must be {n_beads} finite volumes >= 0 R0^3 (one per bead)")
+            if f.size != self.n_beads or not np.all(np.isfinite(f)) or (f.size and f.min() < 0):
+                raise DomainError(f"films must be {self.n_beads} finite volumes >= 0 R0^3 (one per bead)")
             self.film = f
-        # bead -> bridges (CSR over both ends), built once; dead bridges are skipped at use
-        inc = np.concatenate([self.bead_a, self.bead_b])
-        order = np.argsort(inc, kind="stable")
-        self._members = np.concatenate([np.arange(n), np.arange(n)])[order]
-        self._ptr = np.searchsorted(inc[order], np.arange(int(n_beads) + 1))
+        self._csr = None
+
+    @property
+    def all_alive(self) -> bool:
+        return self.alive is None
+
+    @property
+    def n_alive(self) -> int:
+        return self.n_bridges if self.alive is None else int(self.alive.sum())
 
     @property
     def ids(self) -> np.ndarray:
         """Indices of the existing bridges (into the original bridges), ascending."""
-        return np.flatnonzero(self.alive)
+        return np.arange(self.n_bridges) if self.alive is None else np.flatnonzero(self.alive)
+
+    def ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """(bead_a, bead_b) of every original bridge, int64."""
+        a, b = self._ends()
+        return np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
 
     def film_total(self) -> float:
         return float(self.film.sum())
+
+    def _incidence(self):
+        if self._csr is None:   # bead -> bridges over both ends, built once; dead ones skipped at use
+            a, b = self.ends()
+            inc = np.concatenate([a, b])
+            order = np.argsort(inc, kind="stable")
+            members = np.concatenate([np.arange(a.size), np.arange(a.size)])[order]
+            self._csr = (a, b, members, np.searchsorted(inc[order], np.arange(self.n_beads + 1)))
+        return self._csr
 
     def rupture(self, bridges, V: np.ndarray) -> np.ndarray:
         """Rupture ``bridges`` (original indices, in this order) with the paper's liquid rule.
@@ -98,33 +121,38 @@ class Liquid:
         V : (n,) volumes of all original bridges [R0^3], updated in place (the ruptured
         ones become 0). Returns the existing bridges that received liquid (sorted).
         """
+        a, b, members, ptr = self._incidence()
+        if self.alive is None:
+            self.alive = np.ones(self.n_bridges, bool)
+        alive = self.alive
         got: list[int] = []
         for q in bridges:
             q = int(q)
-            if not self.alive[q]:
+            if not alive[q]:
                 continue
-            self.alive[q] = False
+            alive[q] = False
             half = 0.5 * V[q]
             V[q] = 0.0
-            for bead in (self.bead_a[q], self.bead_b[q]):
-                mem = self._members[self._ptr[bead]:self._ptr[bead + 1]]
-                on = mem[self.alive[mem]]
+            for bead in (a[q], b[q]):
+                mem = members[ptr[bead]:ptr[bead + 1]]
+                on = mem[alive[mem]]
                 if on.size == 0:
                     self.film[bead] += half
                 else:
                     V[on] += half / on.size
                     got.extend(on.tolist())
         rec = np.unique(np.asarray(got, dtype=np.int64))
-        return rec[self.alive[rec]]
+        return rec[alive[rec]]
 
     def to_dict(self) -> dict:
-        return {"alive": self.alive.copy(), "film": self.film.copy()}
+        alive = np.ones(self.n_bridges, bool) if self.alive is None else self.alive
+        return {"alive": alive.copy(), "film": self.film.copy()}
 
     def restore(self, d: dict) -> None:
         alive = np.asarray(d["alive"], dtype=bool)
         film = np.asarray(d["film"], dtype=np.float64)
-        if alive.shape != self.alive.shape or film.shape != self.film.shape:
+        if alive.shape != (self.n_bridges,) or film.shape != self.film.shape:
             raise DomainError(f"checkpoint has {alive.size} bridges and {film.size} beads; the network "
-                              f"has {self.alive.size} and {self.film.size}")
-        self.alive = alive.copy()
+                              f"has {self.n_bridges} and {self.film.size}")
+        self.alive = None if alive.all() else alive.copy()
         self.film = film.copy()

@@ -24,7 +24,7 @@ class Recorder:
     """Accumulates the observables of one run (see the module docstring).
 
     V0 : (n0,) volumes of the bridges that exist at t = 0 [R0^3]; ids0 : (n0,) their indices
-    among the network's bridges (ascending); total0 : all liquid at t = 0 (bridges + films) [R0^3];
+    among the network's bridges (ascending), or None when they are all of them; total0 : all liquid at t = 0 (bridges + films) [R0^3];
     pdf_times : times [T0] at which PDFs are taken; n_volume_bins, n_initial_bins as in
     :class:`pendular.simulation.OutputGrid`.
     """
@@ -33,7 +33,7 @@ class Recorder:
                  n_initial_bins: int):
         V0 = np.asarray(V0, dtype=np.float64)
         self.n0 = int(V0.size)
-        self.ids0 = np.asarray(ids0, dtype=np.int64)
+        self.ids0 = None if ids0 is None else np.asarray(ids0, dtype=np.int64)
         self.total0 = float(total0)
         self.pdf_times = np.asarray(sorted(pdf_times), dtype=np.float64)
         self.pdf_edges = np.geomspace(float(V0.min()) * 0.5, float(V0.max()) * 2.0, int(n_volume_bins) + 1)
@@ -51,8 +51,9 @@ class Recorder:
         """Output times recorded so far (the next grid index to record)."""
         return len(self.t)
 
-    def record(self, st, ids: np.ndarray, film_total: float) -> None:
-        """Record the state ``st`` of the live bridges ``ids`` (indices into the original bridges)."""
+    def record(self, st, ids: np.ndarray | None, film_total: float) -> None:
+        """Record the state ``st`` of the live bridges ``ids`` (indices into the network's bridges;
+        None: every bridge exists)."""
         row = ob.summary(st.V, st.P, st.theta, st.mode, None)
         row["volume_drift"] = (row["total_V"] + film_total - self.total0) / self.total0
         row["n_alive"] = float(st.V.size)
@@ -63,7 +64,7 @@ class Recorder:
             Vfull = st.V
         else:
             Vfull = np.zeros(self.n0)
-            Vfull[np.searchsorted(self.ids0, ids)] = st.V
+            Vfull[ids if self.ids0 is None else np.searchsorted(self.ids0, ids)] = st.V
         self.binned.append(ob.binned_mean_volume(Vfull, self.label, self.init_edges.size - 1)[0])
         while (self.pdf_times.size > len(self.pdf_t)
                and self.pdf_times[len(self.pdf_t)] <= st.t * (1 + 1e-12) + 1e-300):

@@ -53,9 +53,9 @@ class Results:
 
         data = sim.recorder.data()
         n = sim.network.n_bridges
-        ids = sim.liquid.ids
         st = sim.state
         if save_state:
+            ids = sim.liquid.ids
             full = {k: np.zeros(n) for k in ("V", "beta", "theta", "P")}
             mode = np.zeros(n, np.int8)
             for k in full:
@@ -64,9 +64,10 @@ class Results:
             data.update(full)
             data["mode"] = mode
             if not sim._uniform:
-                a, b = sim.liquid.bead_a, sim.liquid.bead_b
-                data.update({"V0": sim.V0, "S": sim.S, "xi": sim.xi, "bead_i": a, "bead_j": b,
-                             "alive": sim.liquid.alive.astype(np.int8)})
+                a, b = sim.liquid.ends()
+                alive = sim.liquid.to_dict()["alive"]
+                data.update({"V0": sim.V0, "S": np.asarray(sim.S), "xi": np.asarray(sim.xi), "bead_i": a,
+                             "bead_j": b, "alive": alive.astype(np.int8)})
         h = sim.hysteresis
         net = sim.network
         attrs: dict[str, Any] = {

@@ -64,7 +64,6 @@ def simulate(network, state, params, *, table=None, model="network", integrator=
         sim.grid, pdf = sim._first_grid(float(t_end), times, pdf_times)
         from pendular.simulation.recorder import Recorder
 
-        ids0 = sim.liquid.ids
-        sim.recorder = Recorder(sim.V0[ids0], ids0, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins)
+        sim.recorder = Recorder(sim.V0, None, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins)
     return sim.run(t_end, observers=observers, checkpoint_every=checkpoint_every, checkpoint_cb=checkpoint_cb,
                    progress=progress, threads=threads)

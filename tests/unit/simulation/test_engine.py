@@ -92,7 +92,8 @@ def test_rupture_rule_splits_between_beads_and_spreads_over_their_bridges():
     # bead 0 carries bridges 0 (0-1), 1 (0-2), 2 (0-3); bead 1 only bridge 0; bead 3 also bridge 3 (3-4)
     a = np.array([0, 0, 0, 3])
     b = np.array([1, 2, 3, 4])
-    liq = Liquid(a, b, 5)
+    liq = Liquid((a, b), 4, 5)
+    assert liq.all_alive and liq._csr is None            # nothing is built before the first rupture
     V = np.array([0.8, 0.1, 0.2, 0.3])
     total = V.sum()
     got = liq.rupture([0], V)
