@@ -138,3 +138,21 @@ def test_physical_time(runs):
     np.testing.assert_allclose(ds["time_s"].values, ds["time"].values * 2.1e5, rtol=1e-15)
     assert ds["time_s"].attrs["units"] == "s"
     assert ds["time"].values[-1] == T_END
+
+
+def test_willett_criterion_ruptures_at_willetts_gap(bed, table):
+    """rupture = "willett": no existing gap bridge lies beyond Willett's S* at any output time's end
+    state, more bridges rupture than with the exact gap (Willett's S* is the smaller one at
+    theta = 32 deg for most volumes), and the liquid is conserved."""
+    h = Hysteresis(TH_R, TH_R + math.radians(25.0))
+    res = {}
+    for crit in ("exact", "willett"):
+        sim = Simulation.from_bed(bed, h, table=table, rupture=crit)
+        res[crit] = sim.run(0.05, output=OutputGrid(n_times=10), progress=False, save_state=True)
+        st, ids = sim.state, sim.liquid.ids
+        gap = sim.S[ids] > 0
+        s_w = rupture_gaps(table, st.V[gap], sim.xi[ids][gap], st.theta[gap], crit)
+        assert np.all(sim.S[ids][gap] <= s_w)
+        assert np.abs(res[crit].dataset["volume_drift"].values).max() < 1e-12
+    n = {c: r.stats["n_ruptured_run"] + r.stats["n_ruptured_beyond"] for c, r in res.items()}
+    assert n["willett"] >= n["exact"] and n["willett"] > 0, n

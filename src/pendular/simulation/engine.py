@@ -67,8 +67,10 @@ class Simulation:
     table : a bridge table (:func:`pendular.load_table`; default: the "default" preset).
     backend : "numba" or "numpy" (the slow, obviously correct reference).
     rtol, atol : tolerances of the adaptive schemes (atol [R0^3]; None = 1e-3 rtol <V>).
-    rupture : "exact" (the Young-Laplace rupture gap) or "willett" (paper's S*), the
-        criterion for bridges at gaps S > 0; bridges at contact (S = 0) never rupture.
+    rupture : the criterion for bridges at gaps S > 0, before and during the run: "exact"
+        (at the Young-Laplace rupture gap, where the stable bridge ceases to exist) or
+        "willett" (at Willett's S* when that comes first, checked after every step, as the
+        paper's agitation does); bridges at contact (S = 0) never rupture.
     beyond : what to do with bridges that start beyond their rupture gap: "rupture"
         them with the liquid rule before the run, or "error".
     T0 : the time unit in seconds, for ``time_s`` coordinates in the results (optional).
@@ -121,6 +123,7 @@ class Simulation:
         self._uniform = np.asarray(network.S).size == 1 and float(network.S[0]) == 0.0 \
             and np.asarray(network.xi).size == 1
         self.S = _per_bridge(network.S, n)
+        self._willett = rupture == "willett" and not self._uniform and bool(np.any(np.asarray(network.S) > 0))
         self.xi = _per_bridge(network.xi, n)
         self.liquid = Liquid(self._ends, n, network.n_beads, films)
         self.n_redrawn = 0
@@ -179,10 +182,14 @@ class Simulation:
 
     @classmethod
     def restart(cls, path: str | Path, **kw) -> "Simulation":
-        """A simulation continued from a checkpoint written by ``run(checkpoint=...)`` with a config."""
+        """The simulation saved in a checkpoint of ``pendular run`` (it carries its configuration).
+
+        ``sim.run()`` then continues it to its end time, ``sim.run(t_end)`` to a later one.
+        Keywords as :func:`pendular.runs.simulation_from_checkpoint`.
+        """
         from pendular.runs import simulation_from_checkpoint
 
-        return simulation_from_checkpoint(path, **kw)
+        return simulation_from_checkpoint(path, **kw)[0]
 
     def _ends(self) -> tuple[np.ndarray, np.ndarray]:
         net = self.network
@@ -326,7 +333,7 @@ class Simulation:
             [T0] (the current time is recorded first, t_end last). Ignored when continuing a
             run (its grid is kept; a later ``t_end`` extends it at the same log spacing).
         pdf_times : with explicit times only: times of the volume PDFs (default: the start
-            and 4 log-spaced grid times).
+            and 5 log-spaced grid times; an OutputGrid takes the start and 4).
         observers : callables ``f(t, state)`` called at every output time (state: the
             :class:`pendular.transport.TransportState` of the existing bridges).
         checkpoint : a file written every ``checkpoint_every`` wall seconds (at step
@@ -400,10 +407,12 @@ class Simulation:
                 while st.t < t_out:
                     try:
                         scheme.step(st, t_out)
+                        good = self._willett_events(st) if self._willett else None
                     except IntegrationError as exc:
                         good = self._rupture_at_failure(exc, st)
                         if good is None:
                             raise
+                    if good is not None:   # bridges ruptured: go on, on the network of the others
                         self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
                         self._net = self._live_network()
                         self.state = st = good
@@ -484,9 +493,6 @@ class Simulation:
 
     def _rupture_at_failure(self, exc, st):
         """The state after rupturing the bridge(s) that stopped the integrator, or None if none did."""
-        from pendular.hysteresis import trial_state
-        from pendular.transport import TransportState
-
         if self._uniform:
             return None
         ids = self.liquid.ids
@@ -500,10 +506,28 @@ class Simulation:
         if not ratio[q] >= AT_RUPTURE:
             return None
         local = [q] + [int(k) for k in np.flatnonzero(ratio >= FOLD_RATIO) if k != q]
+        return self._rupture_local(st, np.asarray(local))
+
+    def _willett_events(self, st):
+        """With rupture = "willett": rupture the gap bridges now beyond Willett's S*; None if none is."""
+        ids = self.liquid.ids
+        gapped = np.flatnonzero(self.S[ids] > 0)
+        if gapped.size == 0:
+            return None
+        i = ids[gapped]
+        beyond = gapped[self.S[i] > rupture_gaps(self.table, st.V[gapped], self.xi[i], st.theta[gapped], "willett")]
+        return self._rupture_local(st, beyond) if beyond.size else None
+
+    def _rupture_local(self, st, local: np.ndarray):
+        """Rupture the live bridges ``local`` (indices into ``st``, in this order); the new state."""
+        from pendular.hysteresis import trial_state
+        from pendular.transport import TransportState
+
+        ids = self.liquid.ids
         V = np.zeros(self.liquid.n_bridges)
         V[ids] = st.V
         got = self.liquid.rupture(ids[local], V)
-        self.n_ruptured_run += len(local)
+        self.n_ruptured_run += int(local.size)
         keep = self.liquid.alive[ids]
         new_ids = ids[keep]
         pos = np.searchsorted(ids, new_ids)
