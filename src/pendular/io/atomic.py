@@ -7,6 +7,12 @@ renamed over the destination (``os.replace`` is atomic on POSIX within one
 file system). On any failure, including KeyboardInterrupt, the temporary file
 is removed and the old destination is left untouched.
 
+A process killed outright (SIGKILL, the OOM killer, a power cut) cannot clean
+up, so the temporary name carries the writer's pid, ``.NAME.<pid>.XXXXXXXX.tmp``,
+and every write first removes the siblings ``.NAME.<pid>.*.tmp`` of the same
+destination whose process no longer exists (never those of a live process,
+which may be writing right now).
+
 Errors of the file system become :class:`pendular.errors.OutputError` with one
 line that names the path ("no space left writing PATH", "permission denied
 writing PATH", ...), so the CLI prints it and exits with status 2.
@@ -27,9 +33,9 @@ from typing import BinaryIO
 
 from pendular.errors import OutputError
 
-__all__ = ["atomic_write", "write_bytes_atomic", "describe_os_error", "TMP_SUFFIX"]
+__all__ = ["atomic_write", "write_bytes_atomic", "describe_os_error", "TMP_SUFFIX", "remove_orphans"]
 
-#: Suffix of the temporary files (``.NAME.XXXXXX.tmp`` next to the destination).
+#: Suffix of the temporary files (``.NAME.<pid>.XXXXXXXX.tmp`` next to the destination).
 TMP_SUFFIX = ".tmp"
 
 _WHY = {
@@ -60,6 +66,53 @@ def _umask() -> int:
     return mask
 
 
+def _tmp_prefix(name: str) -> str:
+    return f".{name[:200]}."
+
+
+def _pid_alive(pid: int) -> bool:
+    """True unless no process ``pid`` exists (a process of another user counts as alive)."""
+    if pid <= 0:
+        return True   # not a pid we wrote: leave the file alone
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True
+    return True
+
+
+def remove_orphans(path: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files of ``path`` left by writers that died (``.NAME.<pid>.*.tmp``, pid gone).
+
+    Files of live processes and files that do not follow the pattern are kept.
+    Returns the removed paths. File-system errors are ignored (a later write retries).
+    """
+    p = Path(path)
+    directory = p.parent if str(p.parent) else Path(".")
+    prefix = _tmp_prefix(p.name)
+    removed: list[Path] = []
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return removed
+    for name in names:
+        if not (name.startswith(prefix) and name.endswith(TMP_SUFFIX)):
+            continue
+        pid_text, dot, rest = name[len(prefix):].partition(".")
+        if not (dot and pid_text.isdigit() and rest.endswith(TMP_SUFFIX) and len(rest) > len(TMP_SUFFIX)):
+            continue
+        if _pid_alive(int(pid_text)):
+            continue
+        try:
+            os.unlink(directory / name)
+            removed.append(directory / name)
+        except OSError:
+            pass
+    return removed
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
     """Write ``path`` atomically: ``write(fh)`` fills a temporary binary file, then it is renamed.
 
@@ -70,8 +123,10 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
     """
     p = Path(path)
     directory = p.parent if str(p.parent) else Path(".")
+    remove_orphans(p)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:200]}.", suffix=TMP_SUFFIX, dir=directory)
+        fd, tmp = tempfile.mkstemp(prefix=f"{_tmp_prefix(p.name)}{os.getpid()}.", suffix=TMP_SUFFIX,
+                                   dir=directory)
     except OSError as exc:
         raise OutputError(describe_os_error(exc, p)) from None
     try:
