@@ -44,6 +44,27 @@ class RunFailed(PendularError):
     """A run met NaN/inf or left the bridge table other than by a rupture (message: where, when)."""
 
 
+def eta_text(wall: float, t: float, t_ref: float, t_end: float) -> str:
+    """Projected remaining wall time of a run that advances in log time, e.g. ``"eta 3.2 min"``.
+
+    ``wall`` seconds took the run from ``t_ref`` to ``t`` [T0] (both > 0); the
+    rest, log(t_end / t), is assumed to cost the same wall time per unit of
+    log(t). '' when it cannot be estimated yet (t <= t_ref).
+    """
+    if not (t > t_ref > 0 and t_end > 0 and wall >= 0):
+        return ""
+    left = wall * max(math.log(t_end / t), 0.0) / math.log(t / t_ref)
+    if not math.isfinite(left):
+        return ""
+    if left < 60:
+        return f"eta {left:.0f} s"
+    if left < 3600:
+        return f"eta {left / 60:.1f} min"
+    if left < 86400 * 3:
+        return f"eta {left / 3600:.1f} h"
+    return f"eta {left / 86400:.1f} d"
+
+
 def _per_bridge(a: np.ndarray, n: int) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     return np.full(n, float(a[0])) if a.size == 1 else a
@@ -387,6 +408,8 @@ class Simulation:
         n_rhs0, rhs_seg0, brhs0 = st.n_rhs, st.n_rhs, self._bridge_rhs
         w0 = time.perf_counter()
         last_ck = w0
+        eta_ref: tuple[float, float] | None = None   # (first positive output time of this run, its wall clock)
+        eta_n = 0
         try:
             while rec.n_recorded < grid.size:
                 t_out = float(grid[rec.n_recorded])
@@ -414,9 +437,14 @@ class Simulation:
                             last_ck = now
                 self._record(st, observers)
                 if bar is not None:
-                    wall = time.perf_counter() - w0
+                    now = time.perf_counter()
+                    wall = now - w0
                     rate = self._net.n_bridges * (st.n_rhs - n_rhs0) / max(wall, 1e-9)
-                    bar.set_postfix_str(f"t={st.t:.3g} h={st.h:.2g} {rate:.3g} br-rhs/s")
+                    if eta_ref is None and st.t > 0:
+                        eta_ref, eta_n = (float(st.t), now), 0
+                    eta_n += 1
+                    eta = eta_text(now - eta_ref[1], float(st.t), eta_ref[0], float(grid[-1])) if eta_n > 3 else ""
+                    bar.set_postfix_str(f"t={st.t:.3g} h={st.h:.2g} {rate:.3g} br-rhs/s" + (f" {eta}" if eta else ""))
                     bar.update(1)
         except IntegrationError as exc:
             exc.state = st
