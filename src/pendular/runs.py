@@ -19,6 +19,7 @@ their gap rupture before the run with the paper's liquid rule (counted in
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -250,6 +251,22 @@ def simulation_from_checkpoint(path, cfg=None, *, log: Log = _quiet, table=None,
     return sim, cfg
 
 
+def diffusion_line(D_e: float, tau_e: float) -> str:
+    """The log line of the continuum diffusion constant D_e = C (N_c / 2d) dP/dV and tau_e.
+
+    D_e < 0 is physics, not a failure: dP/dV < 0 at the final mean volume. At large
+    contact angles (about 70-85 deg, V ~ 0.02) the bridge bulges (P > 0) and, as for
+    a soap bubble, its pressure falls as it grows: a bridge that gains liquid has a
+    lower pressure and draws in more. The uniform state is then unstable, the liquid
+    coarsens instead of relaxing, and tau_e is no relaxation time.
+    """
+    if D_e < 0:
+        return (f"D_e = {D_e:.6g} R0^2/T0 < 0: dP/dV < 0 at the final mean volume (bulging bridges whose "
+                f"pressure falls as they grow), so the uniform state is unstable and the liquid coarsens "
+                f"instead of relaxing; tau_e is not a relaxation time")
+    return f"D_e = {D_e:.6g} R0^2/T0, tau_e = {tau_e:.6g} T0"
+
+
 def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
                restart_source: str | None = None) -> Results:
     """Run ``cfg`` (or continue the checkpoint ``restart``, a path or a loaded Checkpoint) and write the results.
@@ -277,6 +294,9 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
     h = cfg.hysteresis
     log(f"{sim.network.n_bridges} bridges, model = {cfg.transport.model}, integrator = {cfg.integrator.name}, "
         f"theta_r = {h.theta_r_deg:g} deg, theta_a = {h.theta_a_deg:g} deg")
+    if getattr(sim, "n_redrawn", 0) and restart is None:
+        log(f"{sim.n_redrawn} of {sim.network.n_bridges} initial draws above the table's V_max = "
+            f"{math.exp(sim.table.x_max):.4g} R0^3 were redrawn (the pdf is truncated there)")
     if sim.n_ruptured_beyond:
         log(f"{sim.n_ruptured_beyond} bridges started beyond their rupture gap and ruptured "
             f"(liquid given to their neighbours)")
@@ -292,7 +312,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
         raise RunFailed(f"run stopped at t = {exc.t:.6g} T0, bridge {exc.index}: {exc.reason}{where}") from None
     a = res.dataset.attrs
     if "D_e" in a:
-        log(f"D_e = {a['D_e']:.6g} R0^2/T0, tau_e = {a['tau_e']:.6g} T0")
+        log(diffusion_line(float(a["D_e"]), float(a["tau_e"])))
     if write:
         res.write(cfg.output.path)
         log(f"wrote {cfg.output.path}")

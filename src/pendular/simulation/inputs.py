@@ -79,17 +79,20 @@ class ExponentialVolumes:
             raise ConfigError(f"seed = {self.seed!r} is outside the allowed range [0, 2^63) (integer)")
 
     def draw(self, n: int, v_max: float | np.ndarray = math.inf) -> tuple[np.ndarray, int]:
-        """(volumes (n,) [R0^3], number of redrawn values): every V in (0, v_max]."""
+        """(volumes (n,) [R0^3], number of bridges whose first draw was redrawn): every V in (0, v_max].
+
+        The count is of bridges, not of draws: a bridge redrawn twice counts once.
+        """
         rng = np.random.Generator(np.random.PCG64(int(self.seed)))
         V = rng.exponential(float(self.mean), n)
         cap = np.broadcast_to(np.asarray(v_max, dtype=np.float64), (n,))
-        n_redrawn = 0
+        redrawn = np.zeros(n, dtype=bool)
         for _ in range(1000):
             bad = (V <= 0.0) | (V > cap)
             k = int(bad.sum())
             if k == 0:
-                return V, n_redrawn
-            n_redrawn += k
+                return V, int(redrawn.sum())
+            redrawn |= bad
             V[bad] = rng.exponential(float(self.mean), k)
         raise DomainError(f"mean volume {self.mean:g} R0^3 is too large for the bridge table "
                           f"(V_max = {float(np.min(cap)):g} R0^3): most draws lie above it")
