@@ -136,6 +136,11 @@ def _integers(values: np.ndarray, lines: Sequence[int], name: str, src: str) -> 
 
 # ---------------------------------------------------------------- the common check
 
+#: Largest distance of a centre from the packing's middle, in smallest radii (double precision keeps
+#: contacts resolved to about 1e-4 of a radius up to this).
+MAX_SPAN = 1e12
+
+
 def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, periodic: Sequence[bool], *,
                   max_overlap: float = 0.05, source: str = "packing", ids: np.ndarray | None = None,
                   lines: Sequence[int] | None = None) -> dict[str, float]:
@@ -175,7 +180,19 @@ def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, perio
         raise ConfigError(f"overlap_tolerance = {max_overlap!r} is outside the allowed range [0, 1) "
                           "(a fraction of the smaller radius)")
     d = 2 * float(radii.max())
+    # a coordinate far beyond the others (a wrong exponent, 1e300): contacts at bead scale cannot be resolved
+    # in double precision there, and the neighbour search would overflow computing squared distances
+    off = np.abs(centres - np.median(centres, axis=0)).max(axis=1)
+    k = int(np.argmax(off))
+    if off[k] > MAX_SPAN * float(radii.min()):
+        raise _err(source, None if lines is None else lines[k],
+                   f"centre {tuple(float(v) for v in centres[k])} of {who(k)} lies {off[k]:.3g} from the middle "
+                   f"of the packing, more than {MAX_SPAN:g} times the smallest radius {float(radii.min()):g}: "
+                   f"is a number wrong?")
     for ax, name in enumerate("xyz"):
+        if periodic[ax] and box[ax] > MAX_SPAN * float(radii.min()):
+            raise DomainError(f"{source}: periodic box length L{name} = {box[ax]:g} is more than {MAX_SPAN:g} times "
+                              f"the smallest radius {float(radii.min()):g}: is a number wrong?")
         if periodic[ax] and not (np.isfinite(box[ax]) and box[ax] > d):
             raise DomainError(f"{source}: periodic box length L{name} = {box[ax]:g} is smaller than a bead "
                               f"(largest diameter {d:g})")
