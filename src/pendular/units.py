@@ -41,6 +41,23 @@ def _positive(name: str, value: float, unit: str) -> float:
     return v
 
 
+def _result(name: str, unit: str, compute, **inputs: float) -> float:
+    """``compute()`` if it is a finite positive float, else one DomainError naming the inputs.
+
+    Inputs that are each in range can still give a result beyond double precision
+    (h0 = 1e300 m: h0^3 overflows); that is an input error (a unit slip), not a crash.
+    """
+    try:
+        v = float(compute())
+    except (OverflowError, ZeroDivisionError):
+        v = math.nan
+    if not (v > 0.0 and math.isfinite(v)):
+        given = ", ".join(f"{k} = {x:g}" for k, x in inputs.items())
+        raise DomainError(f"{name} [{unit}] is not a finite positive number for {given} (beyond double "
+                          f"precision); check the inputs' units (SI)")
+    return v
+
+
 def viscous_time(R0: float, gamma: float, eta: float, h0: float) -> float:
     """Capillary-viscous time T_v = eta R0^4 / (gamma h0^3) of film flow [s].
 
@@ -51,7 +68,7 @@ def viscous_time(R0: float, gamma: float, eta: float, h0: float) -> float:
     gamma = _positive("gamma", gamma, "N/m")
     eta = _positive("eta", eta, "Pa s")
     h0 = _positive("h0", h0, "m")
-    return eta * R0**4 / (gamma * h0**3)
+    return _result("T_v", "s", lambda: eta * R0**4 / (gamma * h0**3), R0=R0, gamma=gamma, eta=eta, h0=h0)
 
 
 def diffusion_time(R0: float, gamma: float, p_sat: float, n_liquid: float, n_vapour: float,
@@ -68,7 +85,8 @@ def diffusion_time(R0: float, gamma: float, p_sat: float, n_liquid: float, n_vap
     n_liquid = _positive("n_liquid", n_liquid, "mol/m^3")
     n_vapour = _positive("n_vapour", n_vapour, "mol/m^3")
     diffusivity = _positive("diffusivity", diffusivity, "m^2/s")
-    return p_sat * n_liquid**2 * R0**3 / (gamma * n_vapour**2 * diffusivity)
+    return _result("T_d", "s", lambda: p_sat * n_liquid**2 * R0**3 / (gamma * n_vapour**2 * diffusivity),
+                   R0=R0, gamma=gamma, p_sat=p_sat, n_liquid=n_liquid, n_vapour=n_vapour, diffusivity=diffusivity)
 
 
 def combined_time(T_v: float, T_d: float = math.inf) -> float:
@@ -80,7 +98,7 @@ def combined_time(T_v: float, T_d: float = math.inf) -> float:
     if T_d == math.inf:
         return T_v
     T_d = _positive("T_d", T_d, "s")
-    return T_v * T_d / (T_v + T_d)
+    return _result("T0", "s", lambda: T_v / (1.0 + T_v / T_d), T_v=T_v, T_d=T_d)
 
 
 def hydrostatic_length(R0: float, gamma: float, delta_rho: float, g: float = G) -> float:
@@ -89,7 +107,7 @@ def hydrostatic_length(R0: float, gamma: float, delta_rho: float, g: float = G) 
     gamma = _positive("gamma", gamma, "N/m")
     delta_rho = _positive("delta_rho", delta_rho, "kg/m^3")
     g = _positive("g", g, "m/s^2")
-    return gamma / (delta_rho * g * R0)
+    return _result("L_perp", "m", lambda: gamma / (delta_rho * g * R0), R0=R0, gamma=gamma, delta_rho=delta_rho, g=g)
 
 
 def film_thickness_for(T0: float, R0: float, gamma: float, eta: float, T_d: float = math.inf) -> float:
@@ -105,13 +123,14 @@ def film_thickness_for(T0: float, R0: float, gamma: float, eta: float, T_d: floa
             raise DomainError(
                 f"T0 = {T0:g} s is not reachable: vapour diffusion alone gives T_d = {T_d:g} s, "
                 f"so T0 must lie in (0, {T_d:g}) s")
-        T_v = T0 * T_d / (T_d - T0)
+        T_v = _result("T_v", "s", lambda: T0 / (1.0 - T0 / T_d), T0=T0, T_d=T_d)
     else:
         T_v = T0
     R0 = _positive("R0", R0, "m")
     gamma = _positive("gamma", gamma, "N/m")
     eta = _positive("eta", eta, "Pa s")
-    return (eta * R0**4 / (gamma * T_v)) ** (1.0 / 3.0)
+    return _result("h0", "m", lambda: (eta * R0**4 / (gamma * T_v)) ** (1.0 / 3.0), T0=T0, R0=R0, gamma=gamma,
+                   eta=eta)
 
 
 @dataclass(frozen=True)
