@@ -127,7 +127,9 @@ def check_box(lx: float, ly: float, r_max: float, cutoff: float) -> None:
         if not (val >= need):
             raise DomainError(
                 f"{name} = {val!r} R0 is too small: periodic contact detection needs at least "
-                f"2 (2 r_max + alert) = {need:g} R0 (r_max = {r_max:g}, alert = {cutoff:g})")
+                f"2 (2 r_max + alert) = {need:g} R0 (r_max = {r_max:g}, alert = {cutoff:g}; the alert distance "
+                f"grows with the distance a bead moves in one step): widen the box (box_xy) or take smaller "
+                f"steps (steps_per_cycle)")
 
 
 def detect_contacts(x: np.ndarray, r: np.ndarray, lx: float, ly: float, cutoff: float,

@@ -153,6 +153,9 @@ def bed_statistics(sys: CDSystem, info: StepInfo) -> dict[str, float]:
     if not z_hi > z_lo + 2.0:
         # bed too shallow for a bulk slab: use everything above one diameter
         z_lo, z_hi = 2.0, float((x[:, 2] + r).max())
+        if not z_hi > z_lo:
+            # a bed lower than one diameter (a partial monolayer): the whole bed, from the floor
+            z_lo = 0.0
     phi = slab_packing_fraction(x, r, sys.box, z_lo, z_hi)
     sel = (x[:, 2] > z_lo) & (x[:, 2] < z_hi)
     z, rat = force_coordination(info, r.size, select=sel)
