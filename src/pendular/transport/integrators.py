@@ -47,6 +47,24 @@ _REASON = {FAIL_VOLUME: "a bridge volume would become <= 0",
            FAIL_NONFINITE: "NaN/inf in a pressure or flux"}
 
 
+_MODE = {1: "advancing", 0: "pinned", -1: "receding"}
+
+
+def _underflow_reason(st, params, bad: int, code: int, err: float, rho: float) -> str:
+    """In physical words, why the step had to shrink to round-off: the bridge whose trial failed, or the error."""
+    if bad >= 0:
+        i = int(bad)
+        mode = _MODE.get(int(st.mode[i]), str(int(st.mode[i])))
+        return (f"every trial step, however short, failed for bridge {i} ({mode}, V = {st.V[i]:.6g} R0^3, "
+                f"theta = {math.degrees(float(st.theta[i])):.4g} deg, beta = {math.degrees(float(st.beta[i])):.4g} "
+                f"deg, P = {float(st.P[i]):.6g} gamma/R0): {_REASON.get(code, 'failure')}")
+    if math.isfinite(err):
+        return (f"the error estimate stayed above the tolerance (err = {err:.3g} x rtol = {params.rtol:g}) "
+                f"for every step length; stiffness bound rho = {rho:.3g}, so P(V) is not smooth "
+                f"enough here for the error control (a kink or jump of P at some bridge)")
+    return "no step was attempted"
+
+
 def register(name: str, citation: str = ""):
     """Class decorator adding an integrator to :data:`INTEGRATORS` under ``name``."""
     def deco(cls):
@@ -338,11 +356,13 @@ class RKC2:
         h_prop = min(st.h if st.h > 0 else (1.0 / rho if rho > 0 else t_stop - st.t), p.h_max)
         h = min(h_prop, t_stop - st.t)
         by_stop = h < h_prop      # shortened only to land on t_stop
+        last_bad, last_code, last_err = -1, 0, math.nan   # why the last attempt was rejected (diagnostics)
         while True:
             if not (h > 1e-14 * max(abs(st.t), 1e-300)) or not math.isfinite(h):
                 pb.restore_pressures(st)
-                raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}",
-                                       t=st.t, index=-1, reason="step size underflow")
+                why = _underflow_reason(st, p, last_bad, last_code, last_err, rho)
+                raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}: {why}",
+                                       t=st.t, index=-1, reason=f"step size underflow: {why}")
             s = max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
             if s > p.s_max:
                 s = int(p.s_max)
@@ -350,6 +370,7 @@ class RKC2:
                 h = 0.95 * beta_s / rho
                 by_stop = False
             err, bad, code = self._attempt(st, h, s)
+            last_bad, last_code, last_err = (bad, code, math.nan) if err is None else (-1, 0, err)
             if err is None:
                 pb.check_event(st, bad, code)
                 if code == FAIL_NONFINITE:
