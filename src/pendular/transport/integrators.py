@@ -50,14 +50,49 @@ _REASON = {FAIL_VOLUME: "a bridge volume would become <= 0",
 _MODE = {1: "advancing", 0: "pinned", -1: "receding"}
 
 
-def _underflow_reason(st, params, bad: int, code: int, err: float, rho: float) -> str:
+def _per_bridge(a, i: int) -> float:
+    a = np.asarray(a, dtype=np.float64).ravel()
+    return float(a[i] if a.size > 1 else a[0])
+
+
+def _at_volume_limit(st, i: int, pb) -> str:
+    """Words for a bridge that left the table at its largest volume (''  otherwise)."""
+    tab = getattr(pb, "tab", None) if pb is not None else None
+    if tab is None or not hasattr(tab, "x_max"):
+        return ""
+    net = pb.net
+    xi = _per_bridge(getattr(net, "xi", 1.0), i)
+    S = _per_bridge(getattr(net, "S", 0.0), i)
+    v_max = math.exp(tab.x_max) * xi ** 3
+    V = float(st.V[i])
+    if V < v_max * (1.0 - 1e-6):
+        return ""
+    text = (f"; it has grown to the table's largest volume V_max = {v_max:.4g} R0^3 (mean volume "
+            f"{float(np.mean(st.V)):.3g} R0^3). Beyond it the pendular model (isolated bridges) no longer holds: "
+            f"such a bridge merges with its neighbours")
+    if int(st.mode[i]) == 1:
+        try:
+            from pendular.bridge import tables as T
+
+            _, k, status = T.sliding_dPdV(tab, V / xi ** 3 * (1.0 - 1e-6), S / xi, float(st.theta[i]))
+        except (ValueError, ArithmeticError):
+            status = -1
+        if status == 0 and k < 0:
+            text += (f". On the advancing branch at theta = {math.degrees(float(st.theta[i])):.4g} deg dP/dV = "
+                     f"{k / xi ** 4:.3g} < 0 (a bulging bridge: its pressure falls as it grows), so a growing bridge "
+                     f"draws in ever more liquid (coarsening) until it reaches V_max")
+    return text
+
+
+def _underflow_reason(st, params, bad: int, code: int, err: float, rho: float, pb=None) -> str:
     """In physical words, why the step had to shrink to round-off: the bridge whose trial failed, or the error."""
     if bad >= 0:
         i = int(bad)
         mode = _MODE.get(int(st.mode[i]), str(int(st.mode[i])))
+        limit = _at_volume_limit(st, i, pb) if code == FAIL_TABLE else ""
         return (f"every trial step, however short, failed for bridge {i} ({mode}, V = {st.V[i]:.6g} R0^3, "
                 f"theta = {math.degrees(float(st.theta[i])):.4g} deg, beta = {math.degrees(float(st.beta[i])):.4g} "
-                f"deg, P = {float(st.P[i]):.6g} gamma/R0): {_REASON.get(code, 'failure')}")
+                f"deg, P = {float(st.P[i]):.6g} gamma/R0): {_REASON.get(code, 'failure')}{limit}")
     if math.isfinite(err):
         return (f"the error estimate stayed above the tolerance (err = {err:.3g} x rtol = {params.rtol:g}) "
                 f"for every step length; stiffness bound rho = {rho:.3g}, so P(V) is not smooth "
@@ -360,7 +395,7 @@ class RKC2:
         while True:
             if not (h > 1e-14 * max(abs(st.t), 1e-300)) or not math.isfinite(h):
                 pb.restore_pressures(st)
-                why = _underflow_reason(st, p, last_bad, last_code, last_err, rho)
+                why = _underflow_reason(st, p, last_bad, last_code, last_err, rho, pb)
                 raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}: {why}",
                                        t=st.t, index=-1, reason=f"step size underflow: {why}")
             s = max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
