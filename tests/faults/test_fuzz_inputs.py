@@ -295,11 +295,8 @@ def _check_cli(args: list[str], tmp: Path, what: str) -> None:
     if r.exit_code == 2:
         lines = [ln for ln in out.splitlines() if ln.strip()]
         errors = [ln for ln in lines if ln.startswith("Error: ")]
-        # one Error line; click's own usage errors (a non-number for a FLOAT option, ...) put the usage
-        # and "Try ... for help." lines above it, which are no traceback and no second message
-        others = [ln for ln in lines if not ln.startswith("Error: ") and not ln.startswith("Usage: ")
-                  and not ln.startswith("Try ")]
-        assert len(errors) == 1 and not others, (args, out)
+        # exactly one line, click's own usage errors (a non-number for a FLOAT option, ...) included
+        assert len(errors) == 1 and len(lines) == 1, (args, out)
         TALLY[f"cli {what}: exit 2"] += 1
     else:
         TALLY[f"cli {what}: exit 0"] += 1

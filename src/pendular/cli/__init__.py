@@ -14,10 +14,10 @@ import sys
 import click
 
 from pendular import __version__
-from pendular.cli.common import echo_json, user_errors
+from pendular.cli.common import OneLineGroup, echo_json, user_errors
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="pendular")
 def main() -> None:
     """Liquid redistribution among capillary bridges with contact angle hysteresis.

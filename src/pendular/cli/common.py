@@ -90,3 +90,27 @@ def _clean(v):
 def echo_json(obj: dict) -> None:
     """Print exactly one JSON object on stdout (non-finite numbers become null)."""
     click.echo(json.dumps(_clean(obj)))
+
+
+class OneLineGroup(click.Group):
+    """The ``pendular`` group: every error, click's own usage errors included, is one line.
+
+    click prints a usage error as three lines (usage, a hint, the error); a user who typed
+    ``--L x`` needs only ``Error: Invalid value for '--L': 'x' is not a valid integer.``
+    Exit status 2 as for every bad input; ``--help`` is unchanged.
+    """
+
+    def main(self, *args, standalone_mode: bool = True, **kwargs):
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)
+        import sys
+
+        try:
+            rv = super().main(*args, standalone_mode=False, **kwargs)
+        except click.ClickException as exc:
+            click.echo(f"Error: {' '.join(exc.format_message().split())}", err=True)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
