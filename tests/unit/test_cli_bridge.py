@@ -75,3 +75,10 @@ def test_cycle_writes_png(tmp_path):
     modes = set(d["mode"])
     assert modes == {-1, 0, 1}  # advancing, pinned and receding branches all visited
     assert out.stat().st_size > 10_000 and out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_cycle_checks_its_inputs_before_the_work(tmp_path):
+    for args, what in ((["--gap", "nan"], "--gap = nan"), (["--theta-r", "40", "--theta-a", "30"], "--theta-a"),
+                       (["--out", str(tmp_path / "no" / "c.png")], "does not exist")):
+        r = CliRunner().invoke(main, ["cycle", *args])
+        assert r.exit_code == 2 and what in r.output and len(r.output.strip().splitlines()) == 1, r.output

@@ -167,7 +167,15 @@ def cycle(theta_r, theta_a, S, v_min, v_max, out, as_json):
     """
     from pendular.analysis.cycle import cycle_figure, volume_cycle
     from pendular.bridge import tables as t
+    from pendular.config import check_output_writable
+    from pendular.errors import check_range
 
+    check_range("--gap", S, 0.0, 1.0, unit="R0")            # the table's S runs to the rupture gap (< 1)
+    check_range("--theta-r", theta_r, 0.0, 85.0, unit="deg")
+    check_range("--theta-a", theta_a, theta_r, 85.0, unit="deg")
+    check_range("--v-min", v_min, 1e-10, 1.0, unit="R0^3")
+    check_range("--v-max", v_max, v_min, 1.0, lo_open=True, unit="R0^3")
+    check_output_writable(out, "--out")                     # before the work
     tab = t.get_table(progress=True)
     res = volume_cycle(tab, math.radians(theta_r), math.radians(theta_a), S=S, v_min=v_min, v_max=v_max)
     fig = cycle_figure(tab, res, math.radians(theta_r), math.radians(theta_a), S=S)
