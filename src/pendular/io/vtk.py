@@ -25,6 +25,35 @@ def _meshio():
     return meshio
 
 
+def _write_mesh(path: str | Path, mesh) -> Path:
+    """Write ``mesh`` as VTU to ``path`` atomically: meshio writes only by file name, so it renders
+    into a scratch directory next to the destination and the bytes go through io.atomic."""
+    import shutil
+    import tempfile
+
+    from pendular.io.atomic import describe_os_error, write_bytes_atomic
+
+    p = Path(path)
+    meshio = _meshio()
+    try:
+        scratch = tempfile.mkdtemp(prefix=".pendular-vtk.", dir=p.parent if str(p.parent) else ".")
+    except OSError as exc:
+        from pendular.errors import OutputError
+
+        raise OutputError(describe_os_error(exc, p)) from None
+    try:
+        tmp = Path(scratch) / "mesh.vtu"
+        try:
+            meshio.write(str(tmp), mesh, file_format="vtu")
+        except OSError as exc:
+            from pendular.errors import OutputError
+
+            raise OutputError(describe_os_error(exc, p)) from None
+        return write_bytes_atomic(p, tmp.read_bytes())
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def write_beads_vtu(path: str | Path, centres: np.ndarray, radii: np.ndarray,
                     point_data: Mapping[str, np.ndarray] | None = None) -> None:
     """Beads as points: centres (n, 3), radii (n,), extra (n,) arrays in point_data."""
@@ -39,7 +68,7 @@ def write_beads_vtu(path: str | Path, centres: np.ndarray, radii: np.ndarray,
             raise DomainError(f"point data {k!r} has {v.shape[0]} entries for {n} beads")
         pd[k] = v
     cells = [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
-    meshio.write(str(path), meshio.Mesh(np.asarray(centres, float), cells, point_data=pd), file_format="vtu")
+    _write_mesh(path, meshio.Mesh(np.asarray(centres, float), cells, point_data=pd))
 
 
 def write_bridges_vtu(path: str | Path, centres: np.ndarray, box: np.ndarray, periodic, bead_i: np.ndarray,
@@ -61,7 +90,7 @@ def write_bridges_vtu(path: str | Path, centres: np.ndarray, box: np.ndarray, pe
             raise DomainError(f"cell data {k!r} has {v.shape[0]} entries for {m} bridges")
         cd[k] = [v.astype(np.float64) if v.dtype.kind in "biu" else v]
     cells = [("line", np.arange(2 * m, dtype=np.int64).reshape(-1, 2))]
-    meshio.write(str(path), meshio.Mesh(pts, cells, cell_data=cd), file_format="vtu")
+    _write_mesh(path, meshio.Mesh(pts, cells, cell_data=cd))
 
 
 def write_bed_vtk(bed, prefix: str | Path, *, bridge_data: Mapping[str, np.ndarray] | None = None) -> tuple[Path, Path]:
