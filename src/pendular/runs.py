@@ -184,7 +184,8 @@ def output_grid(cfg) -> OutputGrid:
     """The :class:`OutputGrid` of ``cfg``'s ``[output]`` section."""
     o = cfg.output
     return OutputGrid(n_times=o.n_times, t_first=o.t_first, pdf_times=tuple(o.pdf_times),
-                      n_volume_bins=o.n_volume_bins, n_initial_bins=o.n_initial_bins)
+                      n_volume_bins=o.n_volume_bins, n_initial_bins=o.n_initial_bins,
+                      theta_class=math.radians(o.theta_class_deg))
 
 
 # ---------------------------------------------------------------------------------- engine

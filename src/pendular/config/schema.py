@@ -257,6 +257,9 @@ class OutputConfig(Section):
                                             "(empty: 5 grid times)")
     n_volume_bins: int = num(40, lo=2, hi=10000, doc="bins of volume PDFs and <theta>(V)")
     n_initial_bins: int = num(10, lo=1, hi=1000, doc="initial-volume classes of the binned <V>(t)")
+    theta_class_deg: float = num(2.0, lo=0.0, hi=45.0, lo_open=True, unit="deg",
+                                 doc="width of the contact-angle classes near theta_a and near theta_r "
+                                     "(the paper's Fig. 5c)")
     save_state: bool = txt(False, doc="store the final per-bridge state in the results file")
     checkpoint: str = txt("", doc="checkpoint file ('' = none)")
     checkpoint_every: float = num(300.0, lo=0.0, hi=1e9, lo_open=True, unit="s (wall clock)",

@@ -376,7 +376,9 @@ class Simulation:
             go = OutputGrid() if not isinstance(output, OutputGrid) else output
             ids0 = None if self.liquid.all_alive else self.liquid.ids
             V0 = self.V0 if ids0 is None else self.V0[ids0]
-            self.recorder = Recorder(V0, ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins)
+            h = self.hysteresis
+            self.recorder = Recorder(V0, ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins,
+                                     (h.theta_a - go.theta_class, h.theta_r + go.theta_class))
         elif t_end is not None and t_end > self.grid[-1]:
             self.grid = OutputGrid.extend(self.grid, float(t_end))
             self.recorder.pdf_times = np.append(self.recorder.pdf_times, float(t_end))   # a PDF at the new end

@@ -37,6 +37,9 @@ class OutputGrid:
         empty: t = 0 and 4 log-spaced grid times.
     n_volume_bins : bins of the volume PDFs (log-spaced over 0.5 min V0 .. 2 max V0).
     n_initial_bins : classes of bridges by initial volume for the binned relaxation <V>(t).
+    theta_class : width [rad] of the contact-angle classes: a bridge is "near theta_a" if
+        theta > theta_a - theta_class, else "near theta_r" if theta < theta_r + theta_class,
+        else "mid" (the paper's Fig. 5c counts angles, not mode labels).
     """
 
     n_times: int = 60
@@ -44,6 +47,7 @@ class OutputGrid:
     pdf_times: tuple[float, ...] = field(default=())
     n_volume_bins: int = 40
     n_initial_bins: int = 10
+    theta_class: float = 0.03490658503988659   # 2 deg
 
     def __post_init__(self) -> None:
         if isinstance(self.n_times, bool) or int(self.n_times) != self.n_times or not 2 <= self.n_times <= 100000:
@@ -57,6 +61,8 @@ class OutputGrid:
             raise DomainError(f"n_volume_bins = {self.n_volume_bins!r} is outside the allowed range [2, 10000]")
         if not 1 <= int(self.n_initial_bins) <= 1000:
             raise DomainError(f"n_initial_bins = {self.n_initial_bins!r} is outside the allowed range [1, 1000]")
+        if not (math.isfinite(self.theta_class) and 0 < self.theta_class <= math.pi / 4):
+            raise DomainError(f"theta_class = {self.theta_class!r} rad is outside the allowed range (0, pi/4] rad")
         object.__setattr__(self, "pdf_times", tuple(float(t) for t in self.pdf_times))
 
     def times(self, t_end: float, t_start: float = 0.0) -> np.ndarray:

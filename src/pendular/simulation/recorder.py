@@ -17,7 +17,8 @@ from pendular.analysis import observables as ob
 __all__ = ["Recorder", "SERIES"]
 
 #: Scalar series of every run: the observables' SCALARS plus the bridge count and the films.
-SERIES = tuple(ob.SCALARS) + ("n_alive", "film_V")
+SERIES = tuple(ob.SCALARS) + ("n_alive", "film_V", "fraction_theta_near_a", "fraction_theta_mid",
+                               "fraction_theta_near_r")
 
 
 class Recorder:
@@ -30,10 +31,12 @@ class Recorder:
     """
 
     def __init__(self, V0: np.ndarray, ids0: np.ndarray, total0: float, pdf_times, n_volume_bins: int,
-                 n_initial_bins: int):
+                 n_initial_bins: int, theta_classes: tuple[float, float] = (-np.inf, np.inf)):
         V0 = np.asarray(V0, dtype=np.float64)
         self.n0 = int(V0.size)
         self.ids0 = None if ids0 is None else np.asarray(ids0, dtype=np.int64)
+        # a bridge is near theta_a above the first, near theta_r below the second, else mid [rad]
+        self.theta_classes = (float(theta_classes[0]), float(theta_classes[1]))
         self.total0 = float(total0)
         self.pdf_times = np.asarray(sorted(pdf_times), dtype=np.float64)
         self.pdf_edges = np.geomspace(float(V0.min()) * 0.5, float(V0.max()) * 2.0, int(n_volume_bins) + 1)
@@ -58,6 +61,13 @@ class Recorder:
         row["volume_drift"] = (row["total_V"] + film_total - self.total0) / self.total0
         row["n_alive"] = float(st.V.size)
         row["film_V"] = float(film_total)
+        hi, lo = self.theta_classes
+        n = max(st.V.size, 1)
+        near_a = st.theta > hi
+        near_r = (st.theta < lo) & ~near_a
+        row["fraction_theta_near_a"] = float(near_a.sum()) / n
+        row["fraction_theta_near_r"] = float(near_r.sum()) / n
+        row["fraction_theta_mid"] = 1.0 - row["fraction_theta_near_a"] - row["fraction_theta_near_r"]
         self.t.append(float(st.t))
         self.rows.append(row)
         if st.V.size == self.n0:
@@ -95,6 +105,7 @@ class Recorder:
         for k in ("t", "rows", "binned", "pdf_t", "pdf", "theta_mean", "theta_count"):
             r.__dict__[k] = list(d[k])
         r.n0, r.total0 = int(d["n0"]), float(d["total0"])
+        r.theta_classes = tuple(float(x) for x in d["theta_classes"])
         return r
 
     # ---- output -----------------------------------------------------------------------

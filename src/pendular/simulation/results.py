@@ -29,6 +29,10 @@ EXTRA_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "alive": (("bridge",), "1", "1 if the bridge exists at the end, 0 if it ruptured"),
     "n_alive": (("time",), "1", "number of existing bridges"),
     "film_V": (("time",), "R0^3", "liquid held as films by beads without bridges"),
+    "fraction_theta_near_a": (("time",), "1", "fraction of bridges with theta > theta_a - theta_class"),
+    "fraction_theta_mid": (("time",), "1", "fraction of bridges with theta between the two classes"),
+    "fraction_theta_near_r": (("time",), "1", "fraction of bridges with theta < theta_r + theta_class "
+                                               "(and not near theta_a)"),
 }
 
 
@@ -79,6 +83,7 @@ class Results:
             "mean_volume": float(sim.V0[sim.V0 > 0].mean()), "volumes": sim.volume_source,
             "rupture_criterion": sim.rupture, "liquid_total": sim.total0,
             "rtol": sim.params.rtol, "atol": float(sim.atol),
+            "theta_class_deg": math.degrees(sim.recorder.theta_classes[1] - h.theta_r),
             "units": "lengths R0, volumes R0^3, pressures gamma/R0, time T0, angles rad",
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
@@ -199,6 +204,8 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "volume_drift": last("volume_drift"),
         "fraction_advancing": last("fraction_advancing"), "fraction_pinned": last("fraction_pinned"),
         "fraction_receding": last("fraction_receding"),
+        "fraction_theta_near_a": last("fraction_theta_near_a"), "fraction_theta_mid": last("fraction_theta_mid"),
+        "fraction_theta_near_r": last("fraction_theta_near_r"),
         "rhs_evaluations": int(a.get("rhs_evaluations", 0)), "n_steps": int(a.get("n_steps", 0)),
         "wall_s": float(a.get("wall_s", float("nan"))),
         "bridge_steps_per_s": float(a.get("bridge_steps_per_s", float("nan"))),
@@ -209,7 +216,9 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "n_ruptured": int(a.get("n_ruptured_run", 0)) + int(a.get("n_ruptured_beyond", 0)),
         "film_volume": float(a.get("film_volume", 0.0)),
         "series": {"t": ds["time"].values.tolist(), "sigma_v2": ds["sigma_v2"].values.tolist(),
-                   "sigma_p2": ds["sigma_p2"].values.tolist()},
+                   "sigma_p2": ds["sigma_p2"].values.tolist(),
+                   **{k: ds[k].values.tolist() for k in ("fraction_theta_near_a", "fraction_theta_mid",
+                                                         "fraction_theta_near_r") if k in ds}},
     }
     for k in ("R0", "R0_unit", "source"):
         if k in a:

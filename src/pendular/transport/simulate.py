@@ -64,6 +64,8 @@ def simulate(network, state, params, *, table=None, model="network", integrator=
         sim.grid, pdf = sim._first_grid(float(t_end), times, pdf_times)
         from pendular.simulation.recorder import Recorder
 
-        sim.recorder = Recorder(sim.V0, None, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins)
+        h = sim.hysteresis
+        sim.recorder = Recorder(sim.V0, None, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins,
+                                (h.theta_a - grid.theta_class, h.theta_r + grid.theta_class))
     return sim.run(t_end, observers=observers, checkpoint_every=checkpoint_every, checkpoint_cb=checkpoint_cb,
                    progress=progress, threads=threads)

@@ -206,3 +206,19 @@ def test_network_without_bridges_is_refused(tab):
     net = make_network(np.zeros(0, int), np.zeros(0, int), 3)
     with pytest.raises(DomainError, match="no bridges"):
         Simulation(net, H, table=tab)
+
+
+def test_contact_angle_classes(tab):
+    """Classes count angles (the paper's Fig. 5c), not labels: an advancing bridge sits at theta_a, so
+    it is near theta_a; a receding one near theta_r; the three classes partition the bridges."""
+    res = _sim(tab, L=4).run(0.05, output=OutputGrid(n_times=12, theta_class=math.radians(2.0)), progress=False)
+    s = res.series
+    total = s["fraction_theta_near_a"] + s["fraction_theta_mid"] + s["fraction_theta_near_r"]
+    np.testing.assert_allclose(total, 1.0, atol=1e-12)
+    assert np.all(s["fraction_theta_near_a"] >= s["fraction_advancing"] - 1e-12)
+    assert np.all(s["fraction_theta_near_r"] >= s["fraction_receding"] - 1e-12)
+    assert s["fraction_theta_near_a"][0] == 1.0 and s["fraction_theta_mid"][-1] > 0.0
+    flat = Simulation(cubic_lattice(4), Hysteresis.from_degrees(20, 20), volumes=ExponentialVolumes(0.02, 5),
+                      table=tab).run(0.01, output=OutputGrid(n_times=5), progress=False)
+    assert np.all(flat.series["fraction_theta_near_a"] == 1.0)     # dtheta = 0: every angle is theta_a
+    assert "fraction_theta_mid" in flat.summary() and "fraction_theta_mid" in flat.summary()["series"]
