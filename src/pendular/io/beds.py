@@ -91,7 +91,27 @@ class PreparedBed:
         for k in ("packing_fraction", "mean_coordination", "liquid_drift", "wall_s", "sim_time_s",
                   "settled", "n_formed", "n_ruptured", "rattler_fraction", "max_overlap"):
             s[k] = self.stats.get(k)
+        s.update(self.volume_statistics())
         return s
+
+    def volume_statistics(self) -> dict[str, float]:
+        """How close the bridge volumes are to the paper's "decreasing exponential".
+
+        ks_exponential: Kolmogorov-Smirnov distance of all bridge volumes to the maximum-likelihood
+        exponential (mean = sample mean); fraction_at_formation_volume: bridges whose volume is the
+        formation minimum v_new xi^3 (to 1e-9 relative); fraction_gap_bridges: bridges with S > 0.01 R0.
+        """
+        from scipy import stats
+
+        V = np.asarray(self.V, dtype=float)
+        if V.size < 2:
+            return {"ks_exponential": float("nan"), "fraction_at_formation_volume": float("nan"),
+                    "fraction_gap_bridges": float("nan")}
+        ks = float(stats.kstest(V, "expon", args=(0.0, float(V.mean()))).statistic)
+        v_new = float(self.config.get("v_new", 1e-4)) if isinstance(self.config, dict) else 1e-4
+        at_min = np.abs(V - v_new * np.asarray(self.xi) ** 3) <= 1e-9 * v_new
+        return {"ks_exponential": ks, "fraction_at_formation_volume": float(at_min.mean()),
+                "fraction_gap_bridges": float(np.mean(np.asarray(self.S) > 0.01))}
 
     def save(self, path: str | Path) -> None:
         """Write to netCDF (see :func:`write_prepared`)."""

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from pendular.cli import main
@@ -23,6 +24,13 @@ def test_prepare_cli_json_and_output(tmp_path):
     for k in ("n_beads", "n_bridges", "packing_fraction", "mean_coordination", "liquid_drift", "wall_s"):
         assert k in s
     assert s["n_beads"] == 60 and abs(s["liquid_drift"]) < 1e-13
+    # the paper's claims about the initial state, as numbers (issue: figures / set-up A initial state)
+    from scipy import stats
+
+    bed0 = read_prepared(out)
+    assert s["ks_exponential"] == pytest.approx(stats.kstest(bed0.V, "expon", args=(0, bed0.V.mean())).statistic)
+    assert 0.0 <= s["fraction_at_formation_volume"] <= 1.0
+    assert s["fraction_gap_bridges"] == pytest.approx(float(np.mean(bed0.S > 0.01)))
     bed = read_prepared(out)
     assert bed.n_bridges == s["n_bridges"] and bed.config["cycles"] == 1 and bed.config["n_beads"] == 60
     assert np.isfinite(bed.V).all()
