@@ -95,7 +95,6 @@ def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
         from pendular.network import cubic_lattice
 
         check_memory(3 * net_cfg.L ** 3, f"L = {net_cfg.L}")
-
         network = cubic_lattice(net_cfg.L, conductance=cfg.transport.conductance)
         attrs["L"] = int(net_cfg.L)
         log(f"set-up B: cubic lattice L = {net_cfg.L}, {network.n_bridges} bridges")
