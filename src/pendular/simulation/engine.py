@@ -158,7 +158,9 @@ class Simulation:
         V_live = V0 if self.liquid.all_alive else V0[self.liquid.ids]
         self.state = (initial_state(self._net, table, self.params, volumes=V_live, backend=backend)
                       if _state is None else _state)
-        self.V0 = V0.copy()           # volumes at t = 0 after the rupture of bridges beyond their gap
+        # volumes at t = 0 (after the rupture of bridges beyond their gap), per original bridge; on a
+        # uniform network nobody ruptures and state.V holds them until the first step (no copy kept)
+        self.V0 = None if self._uniform else V0
         self.total0 = float(self.state.V.sum()) + self.liquid.film_total()
         self.recorder: Recorder | None = None
         self.grid: np.ndarray | None = None
@@ -289,7 +291,7 @@ class Simulation:
                 "recorder": self.recorder.to_dict(), "grid": self.grid.copy(), "t_end": float(self.grid[-1]),
                 "atol": self.atol, "integrator": self.integrator, "model": self.model,
                 "n_ruptured_run": int(self.n_ruptured_run), "n_ruptured_beyond": int(self.n_ruptured_beyond),
-                "V0": self.V0.copy(), "total0": self.total0, "bridge_rhs": float(self._bridge_rhs)}
+                "V0": None if self.V0 is None else self.V0.copy(), "total0": self.total0, "bridge_rhs": float(self._bridge_rhs)}
 
     def resume(self, payload: dict[str, Any], *, source: str = "checkpoint") -> None:
         """Continue from ``payload`` (from :meth:`payload` or a checkpoint file's data).
@@ -327,14 +329,15 @@ class Simulation:
             st = TransportState.from_dict(payload["state"])
             recorder = Recorder.from_dict(payload["recorder"])
             grid = np.asarray(payload["grid"], dtype=np.float64)
-            V0 = np.asarray(payload["V0"], dtype=np.float64)
+            V0 = None if payload["V0"] is None else np.asarray(payload["V0"], dtype=np.float64)
             counts = int(payload["n_ruptured_run"]), int(payload["n_ruptured_beyond"])
             total0 = float(payload["total0"])
         except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
             if isinstance(exc, ConfigError):
                 raise
             raise ConfigError(f"{source}: not a resume payload of this engine ({type(exc).__name__}: {exc})") from None
-        if grid.ndim != 1 or grid.size < 1 or V0.shape != (self.network.n_bridges,) or recorder.n_recorded > grid.size:
+        if (grid.ndim != 1 or grid.size < 1 or recorder.n_recorded > grid.size
+                or (V0 is None) != self._uniform or (V0 is not None and V0.shape != (self.network.n_bridges,))):
             raise ConfigError(f"{source}: grid, V0 or the recorder do not match this network")
         self.state, self.recorder, self.grid, self.V0, self.total0 = st, recorder, grid, V0, total0
         self.atol = payload["atol"]
@@ -375,7 +378,8 @@ class Simulation:
             self.grid, pdf = self._first_grid(float(t_end), output, pdf_times)
             go = OutputGrid() if not isinstance(output, OutputGrid) else output
             ids0 = None if self.liquid.all_alive else self.liquid.ids
-            V0 = self.V0 if ids0 is None else self.V0[ids0]
+            start = st.V if self.V0 is None else self.V0   # no step taken yet: st.V are the start volumes
+            V0 = start if ids0 is None else start[ids0]
             h = self.hysteresis
             self.recorder = Recorder(V0, ids0, self.total0, pdf, go.n_volume_bins, go.n_initial_bins,
                                      (h.theta_a - go.theta_class, h.theta_r + go.theta_class))

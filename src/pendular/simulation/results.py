@@ -80,7 +80,7 @@ class Results:
             "model": sim.model, "integrator": sim.integrator, "backend": sim.backend_name,
             "theta_r": h.theta_r, "theta_a": h.theta_a, "dtheta_deg": math.degrees(h.dtheta),
             "n_beads": int(net.n_beads), "mean_coordination": float(net.mean_coordination()),
-            "mean_volume": float(sim.V0[sim.V0 > 0].mean()), "volumes": sim.volume_source,
+            "mean_volume": float(sim.recorder.rows[0]["mean_V"]), "volumes": sim.volume_source,
             "rupture_criterion": sim.rupture, "liquid_total": sim.total0,
             "rtol": sim.params.rtol, "atol": float(sim.atol),
             "theta_class_deg": math.degrees(sim.recorder.theta_classes[1] - h.theta_r),

@@ -65,7 +65,7 @@ def simulate(network, state, params, *, table=None, model="network", integrator=
         from pendular.simulation.recorder import Recorder
 
         h = sim.hysteresis
-        sim.recorder = Recorder(sim.V0, None, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins,
+        sim.recorder = Recorder(sim.state.V if sim.V0 is None else sim.V0, None, sim.total0, pdf, grid.n_volume_bins, grid.n_initial_bins,
                                 (h.theta_a - grid.theta_class, h.theta_r + grid.theta_class))
     return sim.run(t_end, observers=observers, checkpoint_every=checkpoint_every, checkpoint_cb=checkpoint_cb,
                    progress=progress, threads=threads)
