@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.config import config_to_toml, load_experiment, replace_options
+from pendular.config import load_experiment, replace_options
 from pendular.io.beds import read_bed
-from pendular.runs import bed_attrs, output_grid, prepared_bed
-from pendular.simulation import Hysteresis, Simulation
+from pendular.runs import output_grid, prepared_bed, simulation_from_config
 
 HERE = Path(__file__).resolve().parent
 
@@ -39,19 +37,14 @@ def main(argv: list[str] | None = None) -> dict:
     bed = read_bed(args.bed) if args.bed else prepared_bed(exp, out / "bed.nc", progress=progress)
     table = load_table(exp.table.preset, progress=progress)
     it, h = exp.integrator, exp.hysteresis
-    source = {**bed_attrs(bed), "source": str(args.bed or out / "bed.nc")}
+    source = {"source": str(args.bed or out / "bed.nc")}
     result: dict = {"bed": bed.summary(), "runs": []}
     for dth in exp.sweep.dtheta_deg:
         for model in exp.sweep.models:
             run_cfg = replace_options(exp, theta_a=h.theta_r_deg + dth, model=model)   # what this run is
-            sim = Simulation.from_bed(bed, Hysteresis(h.theta_r, math.radians(h.theta_r_deg + dth)), model=model,
-                                      integrator=it.name, table=table, rtol=it.rtol,
-                                      atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
-                                      beyond=exp.events.beyond, T0=exp.output.T0_s,
-                                      conductance=exp.transport.conductance,
-                                      attrs={**source, "config_toml": config_to_toml(run_cfg)})
-            res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
             path = out / f"{model}_dtheta{dth:g}.nc"
+            sim = simulation_from_config(run_cfg, table=table, bed=bed, attrs={**source, "output_path": str(path)})
+            res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
             res.write(path)
             ds = res.dataset
             fr = an.mode_fractions(ds)

@@ -14,9 +14,8 @@ from pathlib import Path
 
 from pendular import load_table
 from pendular.analysis import setup_a as an
-from pendular.config import config_to_toml, load_experiment, replace_options, replace_sections
-from pendular.runs import bed_attrs, output_grid, prepared_bed
-from pendular.simulation import Hysteresis, Simulation
+from pendular.config import load_experiment, replace_options, replace_sections
+from pendular.runs import output_grid, prepared_bed, simulation_from_config
 
 HERE = Path(__file__).resolve().parent
 
@@ -38,7 +37,6 @@ def main(argv: list[str] | None = None) -> dict:
     progress = not args.no_progress
     table = load_table(exp.table.preset, progress=progress)
     it = exp.integrator
-    th = exp.hysteresis.theta_r      # dtheta = 0: theta_a = theta_r
     runs = {}
     result: dict = {"runs": []}
     for r in exp.sweep.r_pol:
@@ -46,14 +44,10 @@ def main(argv: list[str] | None = None) -> dict:
                                   model="network")     # what this run is: dtheta = 0 on the r_pol bed
         bed_path = out / f"bed_rpol{r:g}.nc"
         bed = prepared_bed(run_cfg, bed_path, progress=progress)
-        sim = Simulation.from_bed(bed, Hysteresis(th, th), model="network", integrator=it.name, table=table,
-                                  rtol=it.rtol, atol=it.atol if it.atol > 0 else None, rupture=exp.events.rupture,
-                                  beyond=exp.events.beyond, T0=exp.output.T0_s,
-                                  conductance=exp.transport.conductance,
-                                  attrs={**bed_attrs(bed), "source": str(bed_path),
-                                         "config_toml": config_to_toml(run_cfg)})
-        res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
         path = out / f"network_rpol{r:g}.nc"
+        sim = simulation_from_config(run_cfg, table=table, bed=bed,
+                                     attrs={"source": str(bed_path), "output_path": str(path)})
+        res = sim.run(it.t_end, output=output_grid(exp), progress=progress, save_state=True)
         res.write(path)
         ds = res.dataset
         runs[r] = ds

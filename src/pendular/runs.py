@@ -81,8 +81,11 @@ def check_memory(n_bridges: int, what: str) -> None:
 
 
 # ---------------------------------------------------------------------------------- sources
-def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
+def build_source(cfg, *, log: Log = _quiet, bed=None) -> dict[str, Any]:
     """The network of ``cfg`` and what comes with it.
+
+    ``bed``: an already prepared bed to use for ``network.source`` = "bed"/"prepare" (a sweep
+    runs several configurations on one bed) instead of reading or preparing it again.
 
     Returns a dict with ``network``, ``volumes`` (None: draw), ``films`` (None or (beads,)),
     ``attrs`` (source, R0, ... for the results file) and ``bed`` (a PreparedBed or None).
@@ -110,7 +113,7 @@ def build_source(cfg, *, log: Log = _quiet) -> dict[str, Any]:
         log(f"packing {net_cfg.path}: {pk.n_beads} beads, {network.n_bridges} bridges "
             f"(gap <= {net_cfg.bridge_gap:g} R0), lengths in R0 = {pk.R0:g} file units")
     elif src in ("bed", "prepare"):
-        bed = _bed(cfg, log)
+        bed = _bed(cfg, log) if bed is None else bed
         network = bed.to_network(conductance=cfg.transport.conductance)
         attrs["source"] = str(net_cfg.path) if net_cfg.path else "prepare"
         attrs.update(bed_attrs(bed))
@@ -194,24 +197,30 @@ def _table(cfg):
     return get_table(PRESETS[cfg.table.preset], progress=cfg.runtime.progress)
 
 
-def simulation_from_config(cfg, *, log: Log = _quiet, table=None) -> Simulation:
-    """The :class:`Simulation` that ``cfg`` describes (before any step)."""
+def simulation_from_config(cfg, *, log: Log = _quiet, table=None, bed=None,
+                           attrs: dict[str, Any] | None = None) -> Simulation:
+    """The :class:`Simulation` that ``cfg`` describes (before any step).
+
+    ``table``: a loaded table (default: ``cfg.table.preset``); ``bed``: see :func:`build_source`;
+    ``attrs``: extra results-file attributes, applied last.
+    """
     from pendular.config import config_to_toml
 
-    source = build_source(cfg, log=log)
+    source = build_source(cfg, log=log, bed=bed)
     volumes = source["volumes"]
     if volumes is None:
         volumes = ExponentialVolumes(mean=cfg.liquid.mean_volume, seed=cfg.runtime.seed)
     h = cfg.hysteresis
     it = cfg.integrator
-    attrs = dict(source["attrs"])
-    attrs.update({"config_toml": config_to_toml(cfg), "seed": int(cfg.runtime.seed),
-                  "output_path": str(cfg.output.path), "t_end": float(it.t_end)})
+    all_attrs = dict(source["attrs"])
+    all_attrs.update({"config_toml": config_to_toml(cfg), "seed": int(cfg.runtime.seed),
+                      "output_path": str(cfg.output.path), "t_end": float(it.t_end)})
+    all_attrs.update(attrs or {})
     return Simulation(source["network"], Hysteresis(h.theta_r, h.theta_a), volumes=volumes,
                       films=source["films"], model=cfg.transport.model, integrator=it.name,
                       table=table if table is not None else _table(cfg), backend=cfg.runtime.backend,
                       rtol=it.rtol, atol=it.atol if it.atol > 0 else None, rupture=cfg.events.rupture,
-                      beyond=cfg.events.beyond, T0=cfg.output.T0_s, attrs=attrs)
+                      beyond=cfg.events.beyond, T0=cfg.output.T0_s, attrs=all_attrs)
 
 
 def _check_restart_compatible(cfg, saved) -> None:

@@ -20,8 +20,6 @@ this scaling (the agitation's liquid events; its unit-sphere form is
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from pendular._jit import jit
