@@ -25,10 +25,7 @@ from pendular.bridge.fastpath import fast_pressure, fast_state, outside
 from pendular.hysteresis import advancing_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
-FAIL_NONE = 0
-FAIL_VOLUME = 1
-FAIL_TABLE = 2
-FAIL_NONFINITE = 3
+from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 
 _NCHUNK = 64
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from pendular.bridge import tables as _t
 from pendular.hysteresis import trial_state as _reference_trial_state
-from pendular.backends.numba_kernels import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
+from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 
 
 def _per(x, n):

@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from pendular.backends.numba_kernels import FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
+from pendular.backends.protocol import FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 from pendular.errors import ConfigError
 from pendular.transport.state import IntegrationError
 
