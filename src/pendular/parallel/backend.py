@@ -1,0 +1,214 @@
+"""MPIBackend: the backend protocol on one rank's local arrays (owned + ghost bridges).
+
+The integrators stay unaware of MPI: a rank builds its :class:`TransportProblem` on the
+:class:`~pendular.parallel.decompose.LocalNetwork` and local state arrays (layout in
+``decompose``) with this backend, which
+
+- runs every per-bridge operation (trial, commit, rhs, stage, stiffness) of the wrapped
+  local backend on the *owned* slice only (views, no copies);
+- fills the ghost slots of P from their owners (neighbour ``Isend``/``Irecv``) at the
+  start of ``bead_sums``, then gathers the local bead sums in the serial order;
+- makes every result the integrators branch on global and identical on all ranks: the
+  first failing bridge (``Allreduce`` MIN of global index and code), ``stiffness`` (MAX),
+  ``total`` and ``rkc_error_sq`` (serial chunk partials, ``Allgatherv``, combined in chunk
+  order: ``parallel.reduce``), the commit failure count (SUM).
+
+A failure on another rank is returned as local index ``own.start`` (the integrators need
+an index >= 0 on every rank to take the same branch); the failing bridge's global index
+and code are in ``last_failure``. Communication is counted in ``stats``.
+"""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from pendular._jit import jit
+from pendular.parallel import reduce as red
+
+__all__ = ["MPIBackend", "gather_sums"]
+
+_NOFAIL = np.iinfo(np.int64).max
+
+
+@jit
+def gather_sums(ptr, idx, P, Sigma, lattice):
+    """Sigma[a] = sum of P[idx[ptr[a]:ptr[a+1]]], in that order (the lattice kernel's grouping if lattice)."""
+    m = ptr.shape[0] - 1
+    if lattice:
+        for a in range(m):
+            p = ptr[a]
+            Sigma[a] = ((P[idx[p]] + P[idx[p + 1]] + P[idx[p + 2]])
+                        + (P[idx[p + 3]] + P[idx[p + 4]] + P[idx[p + 5]]))
+    else:
+        for a in range(m):
+            s = 0.0
+            for k in range(ptr[a], ptr[a + 1]):
+                s += P[idx[k]]
+            Sigma[a] = s
+
+
+class MPIBackend:
+    """A :class:`pendular.backends.protocol.Backend` over MPI ranks (see the module docstring).
+
+    local : the backend of the rank's own bridges (a ``NumbaBackend``); comm : an mpi4py
+    communicator of ``plan.nranks`` ranks; plan : this rank's ``decompose.Plan``.
+    """
+
+    name = "mpi"
+
+    def __init__(self, local, comm, plan):
+        from mpi4py import MPI
+
+        if comm.Get_size() != plan.nranks or comm.Get_rank() != plan.rank:
+            raise ValueError(f"plan of rank {plan.rank}/{plan.nranks} on rank "
+                             f"{comm.Get_rank()}/{comm.Get_size()}")
+        self.MPI = MPI
+        self.local = local
+        self.comm = comm
+        self.plan = plan
+        o = plan.own
+        self.o = o
+        S = plan.S if plan.S.shape[0] == 1 else plan.S[o]
+        xi = plan.xi if plan.xi.shape[0] == 1 else plan.xi[o]
+        # what the local backend reads of a network, for the owned bridges (lattice_L = 0:
+        # the general kernels, on local bead indices with the global bridge counts)
+        self.own_net = SimpleNamespace(S=S, xi=xi, bead_a=plan.own_a, bead_b=plan.own_b,
+                                       bridges_per_bead=plan.nb, conductance=plan.conductance,
+                                       lattice_L=0)
+        c0, c1 = plan.chunks
+        self.nchunk = plan.bounds.shape[0] - 1
+        self.counts = np.array(comm.allgather(c1 - c0), np.int64)
+        self.displs = np.concatenate([[0], np.cumsum(self.counts)[:-1]])
+        self.part = np.zeros(c1 - c0)
+        self.allpart = np.zeros(self.nchunk)
+        self.rbuf = {q: np.empty(v.size) for q, v in plan.recv.items()}
+        self.sbuf = {q: np.empty(v.size) for q, v in plan.send.items()}
+        self.last_failure = (-1, 0)
+        self.stats = {"halo_exchanges": 0, "halo_bytes_sent": 0, "halo_s": 0.0, "reductions": 0,
+                      "reduce_s": 0.0, "local_units_inexact": 0}
+
+    # --- helpers --------------------------------------------------------------------------------
+    def _fail(self, bad, code):
+        """The first failing bridge over all ranks (global order), as a local index; (-1, 0) if none."""
+        MPI = self.MPI
+        key = _NOFAIL if bad < 0 else (int(self.plan.own_lo + bad) * 8 + int(code))
+        t = time.perf_counter()
+        key = self.comm.allreduce(key, op=MPI.MIN)
+        self._count_reduce(t)
+        if key == _NOFAIL:
+            self.last_failure = (-1, 0)
+            return -1, 0
+        g, code = divmod(key, 8)
+        self.last_failure = (int(g), int(code))
+        p = self.plan
+        return (p.own.start + (g - p.own_lo) if p.own_lo <= g < p.own_hi else p.own.start), int(code)
+
+    def _count_reduce(self, t):
+        self.stats["reductions"] += 1
+        self.stats["reduce_s"] += time.perf_counter() - t
+
+    def _global_partials(self):
+        t = time.perf_counter()
+        D = self.MPI.DOUBLE
+        self.comm.Allgatherv([self.part, D], [self.allpart, self.counts, self.displs, D])
+        self._count_reduce(t)
+        return float(red.combine(self.allpart))
+
+    def _local_units(self, S, n_local):
+        r = red.local_units(S, self.plan.n_global, n_local)
+        if np.isfinite(S) and r / n_local != S / self.plan.n_global:
+            self.stats["local_units_inexact"] += 1
+        return r
+
+    def exchange(self, P):
+        """Fill the ghost slots of P from their owners (one message per neighbour rank, each way)."""
+        t = time.perf_counter()
+        reqs = []
+        for q, buf in self.rbuf.items():
+            reqs.append(self.comm.Irecv(buf, source=q, tag=14))
+        for q, idx in self.plan.send.items():
+            buf = self.sbuf[q]
+            np.take(P, idx, out=buf)
+            reqs.append(self.comm.Isend(buf, dest=q, tag=14))
+            self.stats["halo_bytes_sent"] += buf.nbytes
+        self.MPI.Request.Waitall(reqs)
+        for q, idx in self.plan.recv.items():
+            P[idx] = self.rbuf[q]
+        self.stats["halo_exchanges"] += 1
+        self.stats["halo_s"] += time.perf_counter() - t
+
+    def global_total(self, x) -> float:
+        """The serial chunked sum of the global array whose owned slice ``x[own]`` this rank holds."""
+        p = self.plan
+        red.chunk_partials_sum(x[self.o], p.bounds, p.chunks[0], p.chunks[1], p.own_lo, self.part)
+        return self._global_partials()
+
+    # --- the protocol -----------------------------------------------------------------------------
+    def fast_path(self, tab, net, params):
+        ft = self.local.fast_path(tab, self.own_net, params)
+        ok = self.comm.allreduce(ft is not None, op=self.MPI.LAND)
+        return ft if ok else None
+
+    def project_sliding(self, fast, V, beta, theta, mode, P):
+        o = self.o
+        self.local.project_sliding(fast, V[o], beta[o], theta[o], mode[o], P[o])
+
+    def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P, fast=None):
+        o = self.o
+        bad, code = self.local.trial_pressures(tab, self.own_net, V0[o], D[o], cD, beta[o], theta[o],
+                                               theta_r, theta_a, P[o], fast=fast)
+        return self._fail(bad, code)
+
+    def commit(self, tab, net, V0, D, cD, beta, theta, mode, theta_r, theta_a, P, fast=None):
+        o = self.o
+        nbad = self.local.commit(tab, self.own_net, V0[o], D[o], cD, beta[o], theta[o], mode[o],
+                                 theta_r, theta_a, P[o], fast=fast)
+        return int(self.comm.allreduce(int(nbad), op=self.MPI.SUM))
+
+    def bead_sums(self, net, P, Sigma):
+        self.exchange(P)
+        p = self.plan
+        gather_sums(p.sum_ptr, p.sum_idx, P, Sigma, p.lattice)
+
+    def total(self, x):
+        """The global sum, in local units: total(x) / x.shape[0] is the global mean (see reduce)."""
+        return self._local_units(self.global_total(x), x.shape[0])
+
+    def rhs(self, model, net, P, Sigma, Pbar, CNc, F):
+        o = self.o
+        bad, code = self.local.rhs(model, self.own_net, P[o], Sigma, Pbar, CNc, F[o])
+        return self._fail(bad, code)
+
+    def stage(self, model, net, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu, nu, mut, gt, h):
+        o = self.o
+        bad, code = self.local.stage(model, self.own_net, P[o], Sigma, Pbar, CNc, Dprev[o], Dcur[o],
+                                     F0[o], mu, nu, mut, gt, h)
+        return self._fail(bad, code)
+
+    def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
+                    Dprev, Dcur, F0, mu, nu, mut, gt, h, fast=None):
+        o = self.o
+        bad, code = self.local.stage_trial(model, tab, self.own_net, V0[o], beta[o], theta[o], theta_r,
+                                           theta_a, P[o], Sigma, Pbar, CNc, Dprev[o], Dcur[o], F0[o],
+                                           mu, nu, mut, gt, h, fast=fast)
+        return self._fail(bad, code)
+
+    def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel, fast=None):
+        o = self.o
+        v, bad, code = self.local.stiffness(model, tab, self.own_net, V0[o], beta[o], theta[o],
+                                            theta_r, theta_a, P0[o], rel, fast=fast)
+        t = time.perf_counter()
+        v = float(self.comm.allreduce(float(v), op=self.MPI.MAX))
+        self._count_reduce(t)
+        bad, code = self._fail(bad, code)
+        return v, bad, code
+
+    def rkc_error_sq(self, V0, D, F0, F1, h, atol, rtol):
+        o = self.o
+        p = self.plan
+        red.chunk_partials_rkc(V0[o], D[o], F0[o], F1[o], float(h), float(atol), float(rtol), p.bounds,
+                               p.chunks[0], p.chunks[1], p.own_lo, self.part)
+        return self._local_units(self._global_partials(), V0.shape[0])

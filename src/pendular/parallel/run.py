@@ -1,0 +1,193 @@
+"""A transport run on all MPI ranks, and the same run serially, for comparison.
+
+``integrate(net, tab, params, V, ...)`` integrates the initial volumes V on the network
+through :class:`TransportProblem` and a registered integrator, stepping to every output time
+as the engine does. With ``comm`` it runs on the ranks of ``comm`` with
+:class:`~pendular.parallel.backend.MPIBackend` (each rank holds its local arrays only; the
+final state is gathered on rank 0); without, the plain numba backend on one process.
+
+What this prototype does not do yet (the engine's part): events (ruptures; ``pb.event`` is
+left unset, so a run whose bridges reach their rupture gap fails as a serial run without
+events would), the recorder's PDFs, checkpoints. The lead wires :func:`integrate` into
+``runs.py`` / the CLI.
+
+Entry for tests and benchmarks (prints one JSON line on rank 0)::
+
+    mpiexec -n 2 python -m pendular.parallel.run setup-b --L 20 --t-end 1e-3 --compare
+    mpiexec -n 2 python -m pendular.parallel.run packing tests/data/liggghts_pour.dump --compare
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from pendular.errors import check_range
+
+__all__ = ["integrate", "main"]
+
+
+def _serial_total(x):
+    from pendular.parallel.reduce import serial_sum
+
+    return serial_sum(x)
+
+
+def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", comm=None,
+              pad_pow2=False):
+    """Integrate the initial volumes V (global, (n,)) through ``times`` (increasing, [T0]).
+
+    Returns (on every rank; the arrays only on rank 0, None elsewhere) a dict: counters
+    (n_steps, n_rhs, n_trials, n_rejected), ``t``, ``wall_s`` (the stepping loop),
+    ``total`` (the serial chunked sum of V at every output time), ``volume_drift``, the
+    final ``V``, ``beta``, ``theta``, ``mode``, ``P`` and, for MPI, the backend's ``stats``.
+    pad_pow2: local arrays of power-of-two length (``decompose.make_plans``): bit for bit
+    with the serial run; without, within round-off (the integrators' division by the local length).
+    """
+    from pendular.backends.numba_backend import NumbaBackend
+    from pendular.transport.integrators import TransportProblem, get_integrator
+    from pendular.transport.state import initial_state
+
+    V = np.ascontiguousarray(V, np.float64)
+    atol = 1e-3 * params.rtol * float(np.mean(V))     # as Simulation.run
+    if comm is None:
+        st = initial_state(net, tab, params, volumes=V)
+        pb = TransportProblem(net, tab, params, model=model, backend=NumbaBackend(), atol=atol)
+        total = _serial_total
+        own = slice(0, net.n_bridges)
+        be = None
+    else:
+        from pendular.parallel.backend import MPIBackend
+        from pendular.parallel.decompose import LocalNetwork, make_plan
+
+        plan = make_plan(net, comm.Get_size(), comm.Get_rank(), ghosts=(model == "network"),
+                         pad_pow2=pad_pow2)
+        lnet = LocalNetwork(plan, net)
+        Vl = V[plan.bridges]
+        if plan.n_array > Vl.size:    # padding: any volume the table takes (never read)
+            Vl = np.concatenate([Vl, np.full(plan.n_array - Vl.size, float(np.mean(V)))])
+        st = initial_state(lnet, tab, params, volumes=Vl)
+        be = MPIBackend(NumbaBackend(), comm, plan)
+        pb = TransportProblem(lnet, tab, params, model=model, backend=be, atol=atol)
+        total = be.global_total
+        own = plan.own
+    scheme = get_integrator(integrator)(pb)
+    pb.adopt(st)
+    totals = [total(st.V)]
+    w0 = time.perf_counter()
+    for t_out in times:
+        while st.t < t_out:
+            scheme.step(st, float(t_out))
+        totals.append(total(st.V))
+    wall = time.perf_counter() - w0
+    out = {"n_steps": st.n_steps, "n_rhs": st.n_rhs, "n_trials": st.n_trials,
+           "n_rejected": st.n_rejected, "t": float(st.t), "wall_s": wall,
+           "total": totals, "volume_drift": (totals[-1] - totals[0]) / totals[0],
+           "n_bridges": int(net.n_bridges), "ranks": 1 if comm is None else comm.Get_size()}
+    names = ("V", "beta", "theta", "mode", "P")
+    if comm is None:
+        out.update({k: getattr(st, k) for k in names})
+        return out
+    out["stats"] = dict(be.stats)
+    out["stats"]["halo_doubles_per_exchange"] = plan.halo_doubles()
+    out["stats"]["n_own"], out["stats"]["n_ghost"] = plan.n_own, plan.n_ghost
+    out["stats_all"] = comm.gather(out["stats"], root=0)
+    out["wall_s"] = comm.allreduce(wall, op=be.MPI.MAX)
+    counts = comm.gather(plan.n_own, root=0)
+    for k in names:
+        a = np.ascontiguousarray(getattr(st, k)[own])
+        full = np.empty(net.n_bridges, a.dtype) if comm.Get_rank() == 0 else None
+        comm.Gatherv(a, [full, counts] if full is not None else None, root=0)
+        out[k] = full
+    return out
+
+
+def _setup(args):
+    import pendular
+    from pendular.bridge.tables import get_table
+    from pendular.simulation import ExponentialVolumes, OutputGrid
+    from pendular.transport.state import TransportParams
+
+    tab = get_table(progress=False)
+    if args.what == "setup-b":
+        check_range("L", args.L, 3, 2000)
+        net = pendular.cubic_lattice(int(args.L))
+    else:
+        pk = pendular.read_packing(args.file)
+        net = pendular.network_from_packing(pk, bridge_gap=args.bridge_gap)
+    xi3 = np.asarray(net.xi, np.float64)
+    vmax = math.exp(tab.x_max) * (float(xi3.min()) ** 3)
+    V, _ = ExponentialVolumes(mean=args.mean_volume, seed=args.seed).draw(net.n_bridges, vmax)
+    params = TransportParams(theta_r=math.radians(args.theta_r_deg), theta_a=math.radians(args.theta_a_deg),
+                             C_meanfield=1.0, rtol=args.rtol)
+    times = OutputGrid(n_times=args.n_times).times(float(args.t_end))[1:]
+    return net, tab, params, V, times
+
+
+def _compare(a, b):
+    """Max relative difference and bit identity of the final arrays of two runs."""
+    out = {}
+    for k in ("V", "beta", "theta", "P"):
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        d = np.abs(x - y) / np.maximum(np.abs(y), 1e-300)
+        out[f"max_rel_diff_{k}"] = float(d.max()) if d.size else 0.0
+        out[f"bitwise_{k}"] = bool(np.array_equal(x.view(np.int64), y.view(np.int64)))
+    out["bitwise_mode"] = bool(np.array_equal(a["mode"], b["mode"]))
+    out["same_counters"] = all(a[k] == b[k] for k in ("n_steps", "n_rhs", "n_trials", "n_rejected"))
+    out["bitwise_total"] = a["total"] == b["total"]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pendular.parallel.run", description=__doc__.split("\n")[0])
+    ap.add_argument("what", choices=("setup-b", "packing"))
+    ap.add_argument("file", nargs="?", default="", help="packing file (what = packing)")
+    ap.add_argument("--L", type=int, default=20)
+    ap.add_argument("--bridge-gap", type=float, default=0.0)
+    ap.add_argument("--t-end", type=float, default=1e-3)
+    ap.add_argument("--n-times", type=int, default=12)
+    ap.add_argument("--model", choices=("network", "meanfield"), default="network")
+    ap.add_argument("--integrator", choices=("rkc", "euler"), default="rkc")
+    ap.add_argument("--mean-volume", type=float, default=0.02)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--theta-r-deg", type=float, default=7.0)
+    ap.add_argument("--theta-a-deg", type=float, default=32.0)
+    ap.add_argument("--rtol", type=float, default=1e-4)
+    ap.add_argument("--compare", action="store_true", help="rank 0 also runs it serially and compares")
+    ap.add_argument("--serial", action="store_true", help="only the serial run (no MPI)")
+    ap.add_argument("--pad-pow2", action="store_true",
+                    help="local arrays of power-of-two length: bit for bit with the serial run")
+    args = ap.parse_args(argv)
+    net, tab, params, V, times = _setup(args)
+    kw = dict(times=times, model=args.model, integrator=args.integrator)
+    if args.serial:
+        res = integrate(net, tab, params, V, **kw)
+        rank = 0
+    else:
+        from mpi4py import MPI
+
+        comm = MPI.COMM_WORLD
+        rank = comm.Get_rank()
+        res = integrate(net, tab, params, V, comm=comm, pad_pow2=args.pad_pow2, **kw)
+    if rank != 0:
+        return 0
+    rep = {k: res[k] for k in ("ranks", "n_bridges", "n_steps", "n_rhs", "n_trials", "n_rejected", "t",
+                               "wall_s", "volume_drift")}
+    rep["stats"] = res.get("stats_all")
+    if args.compare:
+        ser = integrate(net, tab, params, V, **kw)
+        rep["serial_wall_s"] = ser["wall_s"]
+        rep["serial_counters"] = {k: ser[k] for k in ("n_steps", "n_rhs", "n_trials", "n_rejected")}
+        rep.update(_compare(res, ser))
+    json.dump(rep, sys.stdout)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
