@@ -305,6 +305,15 @@ def make_plan(net, nranks: int, rank: int, *, ghosts: bool = True, pad_pow2: boo
 # --- recursive coordinate bisection of bead packings ------------------------------------------
 
 
+def _weight_cut(cw, frac):
+    """Number of leading items whose cumulative weight cw is closest to frac of the total."""
+    target = cw[-1] * frac
+    m = int(np.searchsorted(cw, target)) + 1         # the first m items reach the target
+    if m > 1 and target - cw[m - 2] < cw[m - 1] - target:
+        m -= 1                                        # ... unless stopping short is closer
+    return m
+
+
 def rcb_partition(centres, weights, nparts: int) -> np.ndarray:
     """Part (0..nparts-1) of each bead by recursive coordinate bisection with bead weights.
 
@@ -319,7 +328,7 @@ def rcb_partition(centres, weights, nparts: int) -> np.ndarray:
     nparts = int(check_range("nparts", nparts, 1, max(X.shape[0], 1)))
     if w.size and (not np.all(np.isfinite(w)) or w.min() < 0):
         k = int(np.argmin(np.where(np.isfinite(w), w, -np.inf)))
-        check_range(f"weights[{k}]", w[k], 0.0, np.inf)
+        check_range(f"weights[{k}]", float(w[k]), 0.0, np.inf)
     part = np.zeros(X.shape[0], np.int64)
     stack = [(np.arange(X.shape[0]), 0, nparts)]
     while stack:
@@ -331,11 +340,7 @@ def rcb_partition(centres, weights, nparts: int) -> np.ndarray:
         ext = X[idx].max(axis=0) - X[idx].min(axis=0)
         ax = int(np.argmax(ext))
         order = idx[np.lexsort((idx, X[idx, ax]))]
-        cw = np.cumsum(w[order])
-        target = cw[-1] * kl / k
-        m = int(np.searchsorted(cw, target)) + 1     # the left part reaches the target
-        if m > 1 and target - cw[m - 2] < cw[m - 1] - target:
-            m -= 1                                    # ... unless stopping short is closer
+        m = _weight_cut(np.cumsum(w[order]), kl / k)
         m = min(max(m, kl), order.size - (k - kl))
         stack.append((order[:m], first, kl))
         stack.append((order[m:], first + kl, k - kl))
@@ -362,8 +367,7 @@ def rcb_order(centres, weights=None, leaf: int = 64) -> np.ndarray:
         ext = X[idx].max(axis=0) - X[idx].min(axis=0)
         ax = int(np.argmax(ext))
         order = idx[np.lexsort((idx, X[idx, ax]))]
-        cw = np.cumsum(w[order])
-        m = min(max(int(np.searchsorted(cw, cw[-1] / 2)), 1), order.size - 1)
+        m = min(max(_weight_cut(np.cumsum(w[order]), 0.5), 1), order.size - 1)
         stack.append(order[m:])
         stack.append(order[:m])
     return np.concatenate(out) if out else np.zeros(0, np.int64)
