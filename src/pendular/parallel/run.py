@@ -119,6 +119,13 @@ def _setup(args):
         net = pendular.cubic_lattice(int(args.L))
     else:
         pk = pendular.read_packing(args.file)
+        if args.rcb_order:       # beads renumbered so that contiguous ranges are compact bricks
+            import dataclasses
+
+            from pendular.parallel.decompose import rcb_order
+
+            perm = rcb_order(pk.centres)
+            pk = dataclasses.replace(pk, centres=pk.centres[perm], radii=pk.radii[perm], ids=pk.ids[perm])
         net = pendular.network_from_packing(pk, bridge_gap=args.bridge_gap)
     xi3 = np.asarray(net.xi, np.float64)
     vmax = math.exp(tab.x_max) * (float(xi3.min()) ** 3)
@@ -149,6 +156,8 @@ def main(argv=None) -> int:
     ap.add_argument("file", nargs="?", default="", help="packing file (what = packing)")
     ap.add_argument("--L", type=int, default=20)
     ap.add_argument("--bridge-gap", type=float, default=0.0)
+    ap.add_argument("--rcb-order", action="store_true",
+                    help="number the packing's beads in RCB order (serial and parallel runs alike)")
     ap.add_argument("--t-end", type=float, default=1e-3)
     ap.add_argument("--n-times", type=int, default=12)
     ap.add_argument("--model", choices=("network", "meanfield"), default="network")
