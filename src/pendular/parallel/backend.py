@@ -6,8 +6,9 @@ The integrators stay unaware of MPI: a rank builds its :class:`TransportProblem`
 
 - runs every per-bridge operation (trial, commit, rhs, stage, stiffness) of the wrapped
   local backend on the *owned* slice only (views, no copies);
-- fills the ghost slots of P from their owners (neighbour ``Isend``/``Irecv``) at the
-  start of ``bead_sums``, then gathers the local bead sums in the serial order;
+- fills the ghost slots of P from their owners (neighbour ``Isend``/``Irecv``) right after
+  each trial, overlapped with the failure-flag reduction (or at the start of ``bead_sums``
+  when P changed otherwise), then gathers the local bead sums in the serial order;
 - makes every result the integrators branch on global and identical on all ranks: the
   first failing bridge (``Allreduce`` MIN of global index and code), ``stiffness`` (MAX),
   ``total`` and ``rkc_error_sq`` (serial chunk partials, ``Allgatherv``, combined in chunk
@@ -54,14 +55,16 @@ class MPIBackend:
     """A :class:`pendular.backends.protocol.Backend` over MPI ranks (see the module docstring).
 
     local : the backend of the rank's own bridges (a ``NumbaBackend``); comm : an mpi4py
-    communicator of ``plan.nranks`` ranks; plan : this rank's ``decompose.Plan``.
+    communicator of ``plan.nranks`` ranks; plan : this rank's ``decompose.Plan``; fused:
+    RKC stages of the network model on the fast path in one pass (``parallel.kernels``).
     """
 
     name = "mpi"
 
-    def __init__(self, local, comm, plan):
+    def __init__(self, local, comm, plan, *, fused: bool = True):
         from mpi4py import MPI
 
+        self.fused = bool(fused)      # the fused stage + fast trial (parallel.kernels)
         if comm.Get_size() != plan.nranks or comm.Get_rank() != plan.rank:
             raise ValueError(f"plan of rank {plan.rank}/{plan.nranks} on rank "
                              f"{comm.Get_rank()}/{comm.Get_size()}")
@@ -87,17 +90,29 @@ class MPIBackend:
         self.rbuf = {q: np.empty(v.size) for q, v in plan.recv.items()}
         self.sbuf = {q: np.empty(v.size) for q, v in plan.send.items()}
         self.last_failure = (-1, 0)
+        self._key = np.zeros(1, np.int64)
+        self._gkey = np.zeros(1, np.int64)
+        self._fresh = 0           # address of the array whose ghosts were filled by the last trial
         self.stats = {"halo_exchanges": 0, "halo_bytes_sent": 0, "halo_s": 0.0, "reductions": 0,
                       "reduce_s": 0.0, "local_units_inexact": 0}
 
     # --- helpers --------------------------------------------------------------------------------
-    def _fail(self, bad, code):
-        """The first failing bridge over all ranks (global order), as a local index; (-1, 0) if none."""
+    def _fail(self, bad, code, P=None):
+        """The first failing bridge over all ranks (global order), as a local index; (-1, 0) if none.
+
+        With P (after a trial): the halo exchange of P runs at the same time (one wait per
+        stage instead of two), and ``bead_sums`` of that array skips its own exchange.
+        """
         MPI = self.MPI
-        key = _NOFAIL if bad < 0 else (int(self.plan.own_lo + bad) * 8 + int(code))
+        self._key[0] = _NOFAIL if bad < 0 else (int(self.plan.own_lo + bad) * 8 + int(code))
         t = time.perf_counter()
-        key = self.comm.allreduce(key, op=MPI.MIN)
+        req = self.comm.Iallreduce(self._key, self._gkey, op=MPI.MIN)
+        if P is not None:
+            self.exchange(P, [req])
+        else:
+            req.Wait()
         self._count_reduce(t)
+        key = int(self._gkey[0])
         if key == _NOFAIL:
             self.last_failure = (-1, 0)
             return -1, 0
@@ -123,10 +138,13 @@ class MPIBackend:
             self.stats["local_units_inexact"] += 1
         return r
 
-    def exchange(self, P):
-        """Fill the ghost slots of P from their owners (one message per neighbour rank, each way)."""
+    def exchange(self, P, reqs=None):
+        """Fill the ghost slots of P from their owners (one message per neighbour rank, each way).
+
+        ``reqs``: requests already started (waited for with the halo's).
+        """
         t = time.perf_counter()
-        reqs = []
+        reqs = [] if reqs is None else list(reqs)
         for q, buf in self.rbuf.items():
             reqs.append(self.comm.Irecv(buf, source=q, tag=14))
         for q, idx in self.plan.send.items():
@@ -137,6 +155,7 @@ class MPIBackend:
         self.MPI.Request.Waitall(reqs)
         for q, idx in self.plan.recv.items():
             P[idx] = self.rbuf[q]
+        self._fresh = P.ctypes.data
         self.stats["halo_exchanges"] += 1
         self.stats["halo_s"] += time.perf_counter() - t
 
@@ -154,22 +173,32 @@ class MPIBackend:
 
     def project_sliding(self, fast, V, beta, theta, mode, P):
         o = self.o
+        self._fresh = 0
         self.local.project_sliding(fast, V[o], beta[o], theta[o], mode[o], P[o])
 
     def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P, fast=None):
         o = self.o
         bad, code = self.local.trial_pressures(tab, self.own_net, V0[o], D[o], cD, beta[o], theta[o],
                                                theta_r, theta_a, P[o], fast=fast)
+        # no halo here: after a trial Euler commits (P changes again), RKC's first stage
+        # exchanges in bead_sums; the stages' trials (stage_trial) overlap theirs
         return self._fail(bad, code)
 
     def commit(self, tab, net, V0, D, cD, beta, theta, mode, theta_r, theta_a, P, fast=None):
         o = self.o
         nbad = self.local.commit(tab, self.own_net, V0[o], D[o], cD, beta[o], theta[o], mode[o],
                                  theta_r, theta_a, P[o], fast=fast)
+        self._fresh = 0
         return int(self.comm.allreduce(int(nbad), op=self.MPI.SUM))
 
+    def _halo_of(self, P):
+        """P when its ghosts feed bead sums (network model with a halo), else None."""
+        return P if (self.plan.recv or self.plan.send) else None
+
     def bead_sums(self, net, P, Sigma):
-        self.exchange(P)
+        if self._fresh != P.ctypes.data:
+            self.exchange(P)
+        self._fresh = 0           # the next trial or commit changes P
         p = self.plan
         gather_sums(p.sum_ptr, p.sum_idx, P, Sigma, p.lattice)
 
@@ -191,10 +220,21 @@ class MPIBackend:
     def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
                     Dprev, Dcur, F0, mu, nu, mut, gt, h, fast=None):
         o = self.o
+        if model == 0 and fast is not None and self.fused:
+            from pendular.bridge.fastpath import pressure_args
+            from pendular.parallel.kernels import stage_trial_fast_own
+
+            n = self.own_net
+            bad, code = stage_trial_fast_own(*pressure_args(fast), tab, n.bead_a, n.bead_b,
+                                             n.bridges_per_bead, n.conductance, V0[o], beta[o],
+                                             theta[o], float(theta_r), float(theta_a), P[o], Sigma,
+                                             Dprev[o], Dcur[o], F0[o], float(mu), float(nu),
+                                             float(mut), float(gt), float(h))
+            return self._fail(bad, code, self._halo_of(P))
         bad, code = self.local.stage_trial(model, tab, self.own_net, V0[o], beta[o], theta[o], theta_r,
                                            theta_a, P[o], Sigma, Pbar, CNc, Dprev[o], Dcur[o], F0[o],
                                            mu, nu, mut, gt, h, fast=fast)
-        return self._fail(bad, code)
+        return self._fail(bad, code, self._halo_of(P))
 
     def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel, fast=None):
         o = self.o
