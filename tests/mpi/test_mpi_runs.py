@@ -45,11 +45,11 @@ def _why_not():
         return "no mpiexec next to the interpreter or on PATH"
     try:
         out = subprocess.run([exe, "-n", "2", sys.executable, "-c",
-                              "from mpi4py import MPI; print(MPI.COMM_WORLD.Get_size())"],
+                              "from mpi4py import MPI; c = MPI.COMM_WORLD; c.Get_rank() or print(c.Get_size())"],
                              capture_output=True, text=True, timeout=120, env=_env())
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"{exe} -n 2 could not start: {exc}"
-    if out.returncode != 0 or out.stdout.split() != ["2", "2"]:
+    if out.returncode != 0 or out.stdout.split() != ["2"]:
         tail = (out.stderr.strip().splitlines() or ["no output"])[-1]
         return f"{exe} -n 2 did not start 2 ranks (exit {out.returncode}): {tail}"
     return ""

@@ -212,3 +212,41 @@ def test_importing_parallel_imports_no_mpi():
             "pendular.parallel.backend, pendular.parallel.run; print('mpi4py' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# --- ruptures across ranks -------------------------------------------------------------------
+
+@pytest.mark.parametrize("nranks", [2, 3])
+def test_ruptures_on_rank_boundaries_replay_the_serial_rule_bit_for_bit(packing_net, nranks):
+    from pendular.parallel.events import replay_rupture
+    from pendular.simulation.events import Liquid
+
+    net = packing_net
+    rng = np.random.default_rng(nranks)
+    V = rng.exponential(0.02, net.n_bridges)
+    plans = dc.make_plans(net, nranks)
+    # ruptured: bridges whose beads carry bridges of other ranks, neighbours of each other
+    # (a later one receives from an earlier one), and one twice
+    cut = plans[1].own_lo
+    near = np.flatnonzero(np.abs(np.arange(net.n_bridges) - cut) < 40)
+    rup = list(rng.permutation(near)[:25]) + [int(near[0])]
+    ser = Liquid((net.bead_a, net.bead_b), net.n_bridges, net.n_beads)
+    Vs = V.copy()
+    rec = ser.rupture(rup, Vs)
+    inc = ser._incidence()
+    for p in plans:
+        alive = np.ones(net.n_bridges, bool)
+        film = np.zeros(net.n_beads)
+        Vl = V[p.bridges].copy()
+
+        def local_of(g, p=p):
+            i = np.searchsorted(p.bridges, g)
+            i = np.minimum(i, p.n_local - 1)
+            return np.where(p.bridges[i] == g, i, -1)
+
+        got = replay_rupture(rup, V[rup], inc, alive, film, Vl, local_of)
+        assert np.array_equal(got, rec) and np.array_equal(alive, ser.alive)
+        assert np.array_equal(film.view(np.int64), ser.film.view(np.int64))
+        assert np.array_equal(Vl.view(np.int64), Vs[p.bridges].view(np.int64))
+    # liquid conserved across ranks as in the serial run
+    assert abs(Vs.sum() + ser.film.sum() - V.sum()) <= 1e-14 * V.sum()
