@@ -108,3 +108,14 @@ def test_packing_on_two_ranks_is_the_serial_run_bit_for_bit():
     rep = launch(2, "packing", DUMP, "--t-end", 1e-4, "--n-times", 6, "--pad-pow2", "--rcb-order")
     _bit_for_bit(rep, 2)
     assert rep["stats"][0]["n_ghost"] > 0
+
+
+def test_a_checkpoint_written_on_two_ranks_restarts_on_one_and_three(tmp_path):
+    ck = tmp_path / "ck.npz"
+    args = ("setup-b", "--L", 10, "--t-end", 1e-3, "--pad-pow2")
+    first = launch(2, *args, "--stop-after", 6, "--checkpoint", ck)
+    assert first["same_counters"] and ck.exists() and first["t"] < 1e-3
+    for n in (1, 3):
+        rep = launch(n, *args, "--restart", ck)        # compared with the serial run from t = 0
+        assert rep["t"] == 1e-3
+        _bit_for_bit(rep, n)

@@ -38,8 +38,41 @@ def _serial_total(x):
     return serial_sum(x)
 
 
+_STATE = ("V", "beta", "theta", "mode", "P")
+_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials")
+
+
+def _state_from(ck, idx=None, n_array=None):
+    """TransportState from a checkpoint dict (global arrays), restricted to idx and padded."""
+    from pendular.transport.state import TransportState
+
+    arrs = []
+    for k in _STATE:
+        a = np.asarray(ck[k])
+        a = a if idx is None else a[idx]
+        if n_array is not None and n_array > a.size:     # padding: copies, never read
+            a = np.concatenate([a, np.repeat(a[:1], n_array - a.size)])
+        arrs.append(np.ascontiguousarray(a))
+    return TransportState(*arrs, float(ck["t"]), float(ck["h"]), *(int(ck[k]) for k in _COUNTERS))
+
+
+def write_checkpoint(path, out) -> None:
+    """The gathered state, counters, atol and total0 of :func:`integrate` (rank 0), atomically."""
+    from pendular.io.atomic import atomic_write
+
+    data = {k: out[k] for k in _STATE}
+    data.update({k: np.asarray(out[k]) for k in _COUNTERS + ("t", "h", "atol")})
+    data["total0"] = np.asarray(out["total"][0])
+    atomic_write(path, lambda f: np.savez(f, **data))
+
+
+def read_checkpoint(path) -> dict:
+    with np.load(path) as z:
+        return {k: (z[k] if z[k].ndim else z[k][()]) for k in z.files}
+
+
 def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", comm=None,
-              pad_pow2=False):
+              pad_pow2=False, restart=None, stop_after=None):
     """Integrate the initial volumes V (global, (n,)) through ``times`` (increasing, [T0]).
 
     Returns (on every rank; the arrays only on rank 0, None elsewhere) a dict: counters
@@ -48,15 +81,17 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
     final ``V``, ``beta``, ``theta``, ``mode``, ``P`` and, for MPI, the backend's ``stats``.
     pad_pow2: local arrays of power-of-two length (``decompose.make_plans``): bit for bit
     with the serial run; without, within round-off (the integrators' division by the local length).
+    restart: a :func:`read_checkpoint` dict (written on any rank count) to continue from;
+    stop_after: stop after that many output times (for a checkpoint, :func:`write_checkpoint`).
     """
     from pendular.backends.numba_backend import NumbaBackend
     from pendular.transport.integrators import TransportProblem, get_integrator
     from pendular.transport.state import initial_state
 
     V = np.ascontiguousarray(V, np.float64)
-    atol = 1e-3 * params.rtol * float(np.mean(V))     # as Simulation.run
+    atol = 1e-3 * params.rtol * float(np.mean(V)) if restart is None else float(restart["atol"])
     if comm is None:
-        st = initial_state(net, tab, params, volumes=V)
+        st = initial_state(net, tab, params, volumes=V) if restart is None else _state_from(restart)
         pb = TransportProblem(net, tab, params, model=model, backend=NumbaBackend(), atol=atol)
         total = _serial_total
         own = slice(0, net.n_bridges)
@@ -71,25 +106,28 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
         Vl = V[plan.bridges]
         if plan.n_array > Vl.size:    # padding: any volume the table takes (never read)
             Vl = np.concatenate([Vl, np.full(plan.n_array - Vl.size, float(np.mean(V)))])
-        st = initial_state(lnet, tab, params, volumes=Vl)
+        st = (initial_state(lnet, tab, params, volumes=Vl) if restart is None
+              else _state_from(restart, plan.bridges, plan.n_array))
         be = MPIBackend(NumbaBackend(), comm, plan)
         pb = TransportProblem(lnet, tab, params, model=model, backend=be, atol=atol)
         total = be.global_total
         own = plan.own
     scheme = get_integrator(integrator)(pb)
     pb.adopt(st)
-    totals = [total(st.V)]
+    totals = [total(st.V) if restart is None else float(restart["total0"])]
     w0 = time.perf_counter()
-    for t_out in times:
+    for j, t_out in enumerate(t for t in times if t > st.t):
+        if stop_after is not None and j >= stop_after:
+            break
         while st.t < t_out:
             scheme.step(st, float(t_out))
         totals.append(total(st.V))
     wall = time.perf_counter() - w0
     out = {"n_steps": st.n_steps, "n_rhs": st.n_rhs, "n_trials": st.n_trials,
-           "n_rejected": st.n_rejected, "t": float(st.t), "wall_s": wall,
+           "n_rejected": st.n_rejected, "t": float(st.t), "h": float(st.h), "atol": atol, "wall_s": wall,
            "total": totals, "volume_drift": (totals[-1] - totals[0]) / totals[0],
            "n_bridges": int(net.n_bridges), "ranks": 1 if comm is None else comm.Get_size()}
-    names = ("V", "beta", "theta", "mode", "P")
+    names = _STATE
     if comm is None:
         out.update({k: getattr(st, k) for k in names})
         return out
@@ -146,7 +184,7 @@ def _compare(a, b):
         out[f"bitwise_{k}"] = bool(np.array_equal(x.view(np.int64), y.view(np.int64)))
     out["bitwise_mode"] = bool(np.array_equal(a["mode"], b["mode"]))
     out["same_counters"] = all(a[k] == b[k] for k in ("n_steps", "n_rhs", "n_trials", "n_rejected"))
-    out["bitwise_total"] = a["total"] == b["total"]
+    out["bitwise_total"] = a["total"][-1] == b["total"][-1] and a["total"][0] == b["total"][0]
     return out
 
 
@@ -169,27 +207,36 @@ def main(argv=None) -> int:
     ap.add_argument("--rtol", type=float, default=1e-4)
     ap.add_argument("--compare", action="store_true", help="rank 0 also runs it serially and compares")
     ap.add_argument("--serial", action="store_true", help="only the serial run (no MPI)")
+    ap.add_argument("--stop-after", type=int, default=None, help="stop after this many output times")
+    ap.add_argument("--checkpoint", default="", help="write the final state here (gathered on rank 0)")
+    ap.add_argument("--restart", default="", help="continue from this checkpoint (any rank count)")
     ap.add_argument("--pad-pow2", action="store_true",
                     help="local arrays of power-of-two length: bit for bit with the serial run")
     args = ap.parse_args(argv)
     net, tab, params, V, times = _setup(args)
+    restart = read_checkpoint(args.restart) if args.restart else None
     kw = dict(times=times, model=args.model, integrator=args.integrator)
+    run_kw = dict(restart=restart, stop_after=args.stop_after)
     if args.serial:
-        res = integrate(net, tab, params, V, **kw)
+        res = integrate(net, tab, params, V, **kw, **run_kw)
         rank = 0
     else:
         from mpi4py import MPI
 
         comm = MPI.COMM_WORLD
         rank = comm.Get_rank()
-        res = integrate(net, tab, params, V, comm=comm, pad_pow2=args.pad_pow2, **kw)
+        res = integrate(net, tab, params, V, comm=comm, pad_pow2=args.pad_pow2, **kw, **run_kw)
     if rank != 0:
         return 0
     rep = {k: res[k] for k in ("ranks", "n_bridges", "n_steps", "n_rhs", "n_trials", "n_rejected", "t",
                                "wall_s", "volume_drift")}
     rep["stats"] = res.get("stats_all")
-    if args.compare:
-        ser = integrate(net, tab, params, V, **kw)
+    if args.checkpoint:
+        write_checkpoint(args.checkpoint, res)
+    if args.compare:       # the serial run uninterrupted (from t = 0) to where this one stopped
+        ser = integrate(net, tab, params, V, **kw,
+                        stop_after=None if args.stop_after is None and restart is None else
+                        sum(1 for t in times if t <= res["t"] * (1 + 1e-15)))
         rep["serial_wall_s"] = ser["wall_s"]
         rep["serial_counters"] = {k: ser[k] for k in ("n_steps", "n_rhs", "n_trials", "n_rejected")}
         rep.update(_compare(res, ser))
