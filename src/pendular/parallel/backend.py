@@ -61,8 +61,9 @@ class MPIBackend:
 
     name = "mpi"
 
-    def __init__(self, local, comm, plan, *, fused: bool = True):
-        from mpi4py import MPI
+    def __init__(self, local, comm, plan, *, fused: bool = True, MPI=None):
+        if MPI is None:     # tests pass a stand-in module for a one-rank communicator
+            from mpi4py import MPI
 
         self.fused = bool(fused)      # the fused stage + fast trial (parallel.kernels)
         if comm.Get_size() != plan.nranks or comm.Get_rank() != plan.rank:
