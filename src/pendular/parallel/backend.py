@@ -133,7 +133,13 @@ class MPIBackend:
         self._count_reduce(t)
         return float(red.combine(self.allpart))
 
+    #: True while the integrators divide global sums by the local array length (today); set
+    #: False once they divide by ``network.n_global`` (requested): then sums are returned as they are
+    divide_by_local_length = True
+
     def _local_units(self, S, n_local):
+        if not self.divide_by_local_length:
+            return S
         r = red.local_units(S, self.plan.n_global, n_local)
         if np.isfinite(S) and r / n_local != S / self.plan.n_global:
             self.stats["local_units_inexact"] += 1

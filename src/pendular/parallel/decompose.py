@@ -209,6 +209,7 @@ class LocalNetwork:
 
     def __init__(self, plan: Plan, global_net=None):
         self.plan = plan
+        self.n_global = plan.n_global      # what the integrators should divide global sums by
         self.n_bridges = plan.n_array
         self.n_beads = max(int(plan.beads.shape[0]), 1)
         self.S = _padded(plan.S, plan.n_array, 0.0)
