@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from pendular.errors import check_range
+from pendular.errors import ConfigError, PendularError, check_range
 
 __all__ = ["integrate", "main"]
 
@@ -67,8 +67,17 @@ def write_checkpoint(path, out) -> None:
 
 
 def read_checkpoint(path) -> dict:
-    with np.load(path) as z:
-        return {k: (z[k] if z[k].ndim else z[k][()]) for k in z.files}
+    """The dict of :func:`write_checkpoint`; any unreadable or incomplete file is one ConfigError."""
+    need = _STATE + _COUNTERS + ("t", "h", "atol", "total0")
+    try:
+        with np.load(path) as z:
+            d = {k: (z[k] if z[k].ndim else z[k][()]) for k in z.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise ConfigError(f"restart = {str(path)!r} is not a readable checkpoint ({exc})") from None
+    missing = [k for k in need if k not in d]
+    if missing:
+        raise ConfigError(f"restart = {str(path)!r} lacks {', '.join(missing)}: not a parallel.run checkpoint")
+    return d
 
 
 def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", comm=None,
@@ -151,6 +160,15 @@ def _setup(args):
     from pendular.simulation import ExponentialVolumes, OutputGrid
     from pendular.transport.state import TransportParams
 
+    check_range("t_end", args.t_end, 0.0, math.inf, lo_open=True, hi_open=True, unit="T0")
+    check_range("n_times", args.n_times, 2, 100000)
+    check_range("mean_volume", args.mean_volume, 0.0, 1.0, lo_open=True, unit="R0^3")
+    check_range("rtol", args.rtol, 0.0, 1.0, lo_open=True)
+    check_range("bridge_gap", args.bridge_gap, 0.0, math.inf, unit="R0")
+    if args.stop_after is not None:
+        check_range("stop_after", args.stop_after, 1, args.n_times)
+    if args.what == "packing" and not args.file:
+        raise ConfigError("packing needs a FILE (a packing: CSV, LAMMPS dump or prepared bed)")
     tab = get_table(progress=False)
     if args.what == "setup-b":
         check_range("L", args.L, 3, 2000)
@@ -213,8 +231,12 @@ def main(argv=None) -> int:
     ap.add_argument("--pad-pow2", action="store_true",
                     help="local arrays of power-of-two length: bit for bit with the serial run")
     args = ap.parse_args(argv)
-    net, tab, params, V, times = _setup(args)
-    restart = read_checkpoint(args.restart) if args.restart else None
+    try:
+        net, tab, params, V, times = _setup(args)
+        restart = read_checkpoint(args.restart) if args.restart else None
+    except PendularError as exc:        # one line, exit 2 (as the CLI's user errors)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     kw = dict(times=times, model=args.model, integrator=args.integrator)
     run_kw = dict(restart=restart, stop_after=args.stop_after)
     if args.serial:

@@ -250,3 +250,18 @@ def test_ruptures_on_rank_boundaries_replay_the_serial_rule_bit_for_bit(packing_
         assert np.array_equal(Vl.view(np.int64), Vs[p.bridges].view(np.int64))
     # liquid conserved across ranks as in the serial run
     assert abs(Vs.sum() + ser.film.sum() - V.sum()) <= 1e-14 * V.sum()
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["setup-b", "--L", "2"], "L = 2 is outside the allowed range [3, 2000]"),
+    (["setup-b", "--t-end", "0"], "t_end = 0.0 T0 is outside the allowed range (0, inf) T0"),
+    (["setup-b", "--mean-volume", "2"], "mean_volume = 2.0 R0^3 is outside the allowed range (0, 1] R0^3"),
+    (["packing"], "packing needs a FILE"),
+    (["setup-b", "--L", "5", "--restart", "/nonexistent/ck.npz"], "restart = '/nonexistent/ck.npz' is not a readable"),
+])
+def test_driver_reports_bad_options_in_one_line(capsys, argv, msg):
+    from pendular.parallel import run as prun
+
+    assert prun.main(argv + ["--serial"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert msg in err and len(err.splitlines()) == 1
