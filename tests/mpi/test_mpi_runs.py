@@ -119,3 +119,14 @@ def test_a_checkpoint_written_on_two_ranks_restarts_on_one_and_three(tmp_path):
         rep = launch(n, *args, "--restart", ck)        # compared with the serial run from t = 0
         assert rep["t"] == 1e-3
         _bit_for_bit(rep, n)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_ruptures_at_rank_boundaries_move_the_liquid_as_the_serial_rule(n):
+    # 30 bridges around each cut, in shuffled order (later ones received from earlier ones),
+    # ruptured at the end on the ranks (parallel.events) and serially (Liquid.rupture)
+    rep = launch(n, "packing", DUMP, "--t-end", 1e-5, "--n-times", 4, "--rcb-order", "--pad-pow2",
+                 "--rupture-boundary", 30)
+    _bit_for_bit(rep, n)
+    assert rep["bitwise_film"]
+    assert abs(rep["rupture_liquid_drift"]) <= 1e-14

@@ -80,8 +80,43 @@ def read_checkpoint(path) -> dict:
     return d
 
 
+def _boundary_bridges(n, nranks, k):
+    """k bridges around each cut between the ranks' chunk ranges, shuffled (seed 0), one twice."""
+    from pendular.parallel.decompose import chunk_bounds, split_chunks
+
+    b = chunk_bounds(n)
+    cuts = b[split_chunks(b, nranks)][1:-1]
+    rup = np.concatenate([np.arange(max(c - k // 2, 0), min(c + k - k // 2, n)) for c in cuts])
+    rup = np.random.default_rng(0).permutation(rup)
+    return np.append(rup, rup[:1]).astype(np.int64)
+
+
+def _rupture_boundary(net, st, k, comm, plan, nranks):
+    """Rupture bridges around the rank cuts in st (in place); returns the films (beads,)."""
+    from pendular.simulation.events import Liquid
+
+    ex = net.explicit() if hasattr(net, "explicit") else net
+    liq = Liquid((ex.bead_a, ex.bead_b), net.n_bridges, net.n_beads)
+    rup = _boundary_bridges(net.n_bridges, nranks, k)
+    if comm is None:
+        liq.rupture(rup, st.V)
+        return liq.film
+    from pendular.parallel.events import gather_ruptured, replay_rupture
+
+    Vr = gather_ruptured(comm, plan, rup, st.V)
+    alive = np.ones(net.n_bridges, bool)
+    film = np.zeros(net.n_beads)
+
+    def local_of(g):
+        i = np.minimum(np.searchsorted(plan.bridges, g), plan.n_local - 1)
+        return np.where(plan.bridges[i] == g, i, -1)
+
+    replay_rupture(rup, Vr, liq._incidence(), alive, film, st.V, local_of)
+    return film
+
+
 def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", comm=None,
-              pad_pow2=False, restart=None, stop_after=None):
+              pad_pow2=False, restart=None, stop_after=None, rupture_boundary=0, nranks_cut=None):
     """Integrate the initial volumes V (global, (n,)) through ``times`` (increasing, [T0]).
 
     Returns (on every rank; the arrays only on rank 0, None elsewhere) a dict: counters
@@ -92,6 +127,9 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
     with the serial run; without, within round-off (the integrators' division by the local length).
     restart: a :func:`read_checkpoint` dict (written on any rank count) to continue from;
     stop_after: stop after that many output times (for a checkpoint, :func:`write_checkpoint`).
+    rupture_boundary: at the end, rupture that many bridges around every cut between the
+    ranks (``nranks_cut`` ranks; default the MPI size: the serial run passes it) by the engine's
+    liquid rule (``parallel.events`` on ranks, ``Liquid.rupture`` serially); adds ``film``.
     """
     from pendular.backends.numba_backend import NumbaBackend
     from pendular.transport.integrators import TransportProblem, get_integrator
@@ -137,6 +175,11 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
            "total": totals, "volume_drift": (totals[-1] - totals[0]) / totals[0],
            "n_bridges": int(net.n_bridges), "ranks": 1 if comm is None else comm.Get_size()}
     names = _STATE
+    if nranks_cut is None:
+        nranks_cut = 1 if comm is None else comm.Get_size()
+    if rupture_boundary:
+        out["film"] = _rupture_boundary(net, st, rupture_boundary, comm, None if comm is None else plan,
+                                        nranks_cut)
     if comm is None:
         out.update({k: getattr(st, k) for k in names})
         return out
@@ -203,6 +246,10 @@ def _compare(a, b):
     out["bitwise_mode"] = bool(np.array_equal(a["mode"], b["mode"]))
     out["same_counters"] = all(a[k] == b[k] for k in ("n_steps", "n_rhs", "n_trials", "n_rejected"))
     out["bitwise_total"] = a["total"][-1] == b["total"][-1] and a["total"][0] == b["total"][0]
+    if "film" in a:
+        out["bitwise_film"] = bool(np.array_equal(a["film"].view(np.int64), b["film"].view(np.int64)))
+        liquid = float(np.sum(a["V"]) + np.sum(a["film"]))
+        out["rupture_liquid_drift"] = (liquid - a["total"][-1]) / a["total"][-1]
     return out
 
 
@@ -228,6 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stop-after", type=int, default=None, help="stop after this many output times")
     ap.add_argument("--checkpoint", default="", help="write the final state here (gathered on rank 0)")
     ap.add_argument("--restart", default="", help="continue from this checkpoint (any rank count)")
+    ap.add_argument("--rupture-boundary", type=int, default=0,
+                    help="at the end, rupture this many bridges around each cut between ranks")
     ap.add_argument("--pad-pow2", action="store_true",
                     help="local arrays of power-of-two length: bit for bit with the serial run")
     args = ap.parse_args(argv)
@@ -238,7 +287,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     kw = dict(times=times, model=args.model, integrator=args.integrator)
-    run_kw = dict(restart=restart, stop_after=args.stop_after)
+    run_kw = dict(restart=restart, stop_after=args.stop_after, rupture_boundary=args.rupture_boundary)
     if args.serial:
         res = integrate(net, tab, params, V, **kw, **run_kw)
         rank = 0
@@ -256,7 +305,8 @@ def main(argv=None) -> int:
     if args.checkpoint:
         write_checkpoint(args.checkpoint, res)
     if args.compare:       # the serial run uninterrupted (from t = 0) to where this one stopped
-        ser = integrate(net, tab, params, V, **kw,
+        ser = integrate(net, tab, params, V, **kw, rupture_boundary=args.rupture_boundary,
+                        nranks_cut=res["ranks"],
                         stop_after=None if args.stop_after is None and restart is None else
                         sum(1 for t in times if t <= res["t"] * (1 + 1e-15)))
         rep["serial_wall_s"] = ser["wall_s"]
