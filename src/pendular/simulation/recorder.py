@@ -6,6 +6,15 @@ initial-volume class counts a ruptured bridge with V = 0 (its liquid went to its
 neighbours or to films), so the classes keep their members. ``volume_drift``
 includes the liquid held as films by beads without bridges. The recorder is
 plain data (``to_dict`` / ``from_dict``) so checkpoints carry it exactly.
+
+Mode labels. The fractions advancing / pinned / receding count *kept* labels:
+a bridge takes the integrator's current mode only once its volume has moved by
+more than the integrator resolves since its label was last set,
+|V - V_ref| > atol + (rtol + eps_32) |V_ref| (atol [R0^3], rtol of the run; eps_32
+= 1.19e-7 covers V_ref's float32 storage); otherwise it keeps its label. After the
+flows stop, the sign of dV is round-off and the raw mode flips with it; the kept
+label is the last one the dynamics resolved. Memory: 1 B (int8 label) + 4 B
+(float32 V_ref) per starting bridge.
 """
 
 from __future__ import annotations
@@ -15,6 +24,8 @@ import numpy as np
 from pendular.analysis import observables as ob
 
 __all__ = ["Recorder", "SERIES"]
+
+_EPS32 = float(np.finfo(np.float32).eps)
 
 #: Scalar series of every run: the observables' SCALARS plus the bridge count and the films.
 SERIES = tuple(ob.SCALARS) + ("n_alive", "film_V", "fraction_theta_near_a", "fraction_theta_mid",
@@ -27,12 +38,20 @@ class Recorder:
     V0 : (n0,) volumes of the bridges that exist at t = 0 [R0^3]; ids0 : (n0,) their indices
     among the network's bridges (ascending), or None when they are all of them; total0 : all liquid at t = 0 (bridges + films) [R0^3];
     pdf_times : times [T0] at which PDFs are taken; n_volume_bins, n_initial_bins as in
-    :class:`pendular.simulation.OutputGrid`.
+    :class:`pendular.simulation.OutputGrid`; tolerances : (atol [R0^3], rtol) of the
+    integrator, the resolution of the kept mode labels (default: the engine's defaults
+    rtol = 1e-4, atol = 1e-3 rtol <V0>; :meth:`set_resolution` changes it).
     """
 
     def __init__(self, V0: np.ndarray, ids0: np.ndarray, total0: float, pdf_times, n_volume_bins: int,
-                 n_initial_bins: int, theta_classes: tuple[float, float] = (-np.inf, np.inf)):
+                 n_initial_bins: int, theta_classes: tuple[float, float] = (-np.inf, np.inf),
+                 tolerances: tuple[float, float] | None = None):
         V0 = np.asarray(V0, dtype=np.float64)
+        if tolerances is None:
+            tolerances = (1e-3 * 1e-4 * float(V0.mean()), 1e-4)
+        self.set_resolution(*tolerances)
+        self.kept_mode: np.ndarray | None = None   # (n0,) int8, set at the first record
+        self.V_ref: np.ndarray | None = None       # (n0,) float32: volume when the label was set
         self.n0 = int(V0.size)
         self.ids0 = None if ids0 is None else np.asarray(ids0, dtype=np.int64)
         # a bridge is near theta_a above the first, near theta_r below the second, else mid [rad]
@@ -49,6 +68,35 @@ class Recorder:
         self.theta_mean: list[np.ndarray] = []
         self.theta_count: list[np.ndarray] = []
 
+    def set_resolution(self, atol: float, rtol: float) -> None:
+        """The integrator's tolerances (atol [R0^3], rtol): volume changes below atol + rtol |V|
+        leave a bridge's mode label as it was."""
+        if not (atol >= 0 and rtol >= 0 and np.isfinite(atol) and np.isfinite(rtol)):
+            from pendular.errors import DomainError
+
+            raise DomainError(f"label resolution atol = {atol!r}, rtol = {rtol!r} is outside [0, inf)")
+        self.resolution = (float(atol), float(rtol))
+
+    def kept_labels(self, V: np.ndarray, mode: np.ndarray, pos) -> np.ndarray:
+        """Update and return the kept mode labels of the live bridges at positions ``pos`` (slice or
+        index array into the starting bridges) with volumes V and current modes ``mode``."""
+        if self.kept_mode is None:
+            self.kept_mode = np.zeros(self.n0, np.int8)
+            self.V_ref = np.zeros(self.n0, np.float32)
+            self.kept_mode[pos] = mode
+            self.V_ref[pos] = V
+            return np.asarray(mode, np.int8)
+        ref = self.V_ref[pos].astype(np.float64)
+        atol, rtol = self.resolution
+        moved = np.abs(V - ref) > atol + (rtol + _EPS32) * np.abs(ref)
+        keep = self.kept_mode[pos]
+        keep[moved] = mode[moved]
+        self.kept_mode[pos] = keep
+        r32 = self.V_ref[pos]
+        r32[moved] = V[moved]
+        self.V_ref[pos] = r32
+        return keep
+
     @property
     def n_recorded(self) -> int:
         """Output times recorded so far (the next grid index to record)."""
@@ -57,7 +105,9 @@ class Recorder:
     def record(self, st, ids: np.ndarray | None, film_total: float) -> None:
         """Record the state ``st`` of the live bridges ``ids`` (indices into the network's bridges;
         None: every bridge exists)."""
-        row = ob.summary(st.V, st.P, st.theta, st.mode, None)
+        pos = slice(None) if st.V.size == self.n0 else (ids if self.ids0 is None
+                                                         else np.searchsorted(self.ids0, ids))
+        row = ob.summary(st.V, st.P, st.theta, self.kept_labels(st.V, st.mode, pos), None)
         row["volume_drift"] = (row["total_V"] + film_total - self.total0) / self.total0
         row["n_alive"] = float(st.V.size)
         row["film_V"] = float(film_total)
@@ -74,7 +124,7 @@ class Recorder:
             Vfull = st.V
         else:
             Vfull = np.zeros(self.n0)
-            Vfull[ids if self.ids0 is None else np.searchsorted(self.ids0, ids)] = st.V
+            Vfull[pos] = st.V
         self.binned.append(ob.binned_mean_volume(Vfull, self.label, self.init_edges.size - 1)[0])
         while (self.pdf_times.size > len(self.pdf_t)
                and self.pdf_times[len(self.pdf_t)] <= st.t * (1 + 1e-12) + 1e-300):
@@ -106,6 +156,9 @@ class Recorder:
             r.__dict__[k] = list(d[k])
         r.n0, r.total0 = int(d["n0"]), float(d["total0"])
         r.theta_classes = tuple(float(x) for x in d["theta_classes"])
+        if "resolution" not in d:   # a checkpoint written before labels were kept: they start afresh
+            r.kept_mode, r.V_ref = None, None
+            r.resolution = (0.0, 0.0)
         return r
 
     # ---- output -----------------------------------------------------------------------
