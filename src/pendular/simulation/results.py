@@ -89,7 +89,7 @@ class Results:
         }
         de = _effective_diffusion(sim)
         if de is not None:
-            attrs["D_e"], attrs["tau_e"] = de
+            attrs.update(de)
         attrs.update({k: v for k, v in stats.items() if isinstance(v, (int, float, str))})
         attrs.update(sim.attrs)
         ds = make_dataset(data, attrs, extra_meta=EXTRA_VARIABLES)
@@ -172,8 +172,15 @@ class Results:
         return self.dataset["initial_bin_count"].values
 
 
-def _effective_diffusion(sim) -> tuple[float, float] | None:
-    """(D_e [R0^2/T0], tau_e [T0]) at the final mean volume, S = 0 and the mean xi (SPEC section 3)."""
+#: The continuum diffusion constants in the attributes and the JSON summary [R0^2/T0] and times [T0]:
+#: D_e/tau_e the package's headline (pinned at the mid angle's beta with hysteresis, else sliding);
+#: the paper's two definitions: sliding at theta_r, and pinned at beta(V_inf, theta_r).
+DIFFUSION_KEYS = ("D_e", "tau_e", "D_e_sliding_theta_r", "tau_e_sliding_theta_r", "D_e_pinned_beta_inf",
+                  "tau_e_pinned_beta_inf")
+
+
+def _effective_diffusion(sim) -> dict[str, float] | None:
+    """The :data:`DIFFUSION_KEYS` at the final mean volume, S = 0 and the mean xi (SPEC section 3)."""
     from pendular.transport import effective_diffusion
 
     try:
@@ -182,7 +189,8 @@ def _effective_diffusion(sim) -> tuple[float, float] | None:
                                  C=sim.params.C_meanfield, xi=float(np.mean(sim.xi)))
     except (ValueError, ArithmeticError):
         return None
-    return float(de.D_e), float(de.tau_e)
+    vals = (de.D_e, de.tau_e, de.D_sliding_r, de.tau_sliding_r, de.D_pinned_beta_r, de.tau_pinned_beta_r)
+    return {k: float(v) for k, v in zip(DIFFUSION_KEYS, vals)}
 
 
 def summary(ds: xr.Dataset) -> dict[str, Any]:
@@ -209,7 +217,7 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "rhs_evaluations": int(a.get("rhs_evaluations", 0)), "n_steps": int(a.get("n_steps", 0)),
         "wall_s": float(a.get("wall_s", float("nan"))),
         "bridge_steps_per_s": float(a.get("bridge_steps_per_s", float("nan"))),
-        "D_e": float(a.get("D_e", float("nan"))), "tau_e": float(a.get("tau_e", float("nan"))),
+        **{k: float(a.get(k, float("nan"))) for k in DIFFUSION_KEYS},
         "model": str(a.get("model", "")), "integrator": str(a.get("integrator", "")),
         "theta_r_deg": math.degrees(float(a["theta_r"])), "theta_a_deg": math.degrees(float(a["theta_a"])),
         "seed": int(a.get("seed", -1)),

@@ -15,6 +15,12 @@ class EffectiveDiffusion(NamedTuple):
 
     D_e is the pinned value when theta_a > theta_r (late-time bridges are pinned),
     the sliding one (theta_a) otherwise. The other fields give every branch.
+
+    The paper's two definitions: ``D_sliding_r`` (= D_receding), the sliding bridge at
+    theta_r, and ``D_pinned_beta_r``, the pinned bridge at the filling angle
+    beta_inf = beta(V_inf, S, theta_r) of the receding bridge of volume V_inf (its
+    contact line held where the receding bridge of the final volume has it), each
+    with its tau = 1/(D q_max^2).
     """
 
     D_e: float
@@ -26,6 +32,11 @@ class EffectiveDiffusion(NamedTuple):
     dPdV_receding: float
     dPdV_pinned: float
     q_max: float
+    D_sliding_r: float = math.nan
+    tau_sliding_r: float = math.nan
+    D_pinned_beta_r: float = math.nan
+    tau_pinned_beta_r: float = math.nan
+    beta_inf: float = math.nan
 
 
 def effective_diffusion(tab, V_inf, theta_r, theta_a, N_c=10.0, d=3, *, C=1.0, S=0.0, xi=1.0,
@@ -68,8 +79,22 @@ def effective_diffusion(tab, V_inf, theta_r, theta_a, N_c=10.0, d=3, *, C=1.0, S
     if st != 0:
         raise DomainError(f"pinned inversion failed at V = {V:g}, beta = {beta:g} rad (status {st})")
     kP /= xi ** 4
+    # the paper's pinned definition: held at the receding bridge's beta of V_inf (theta = theta_r there)
+    _, beta_r, st = T.sliding_lookup(tab, V0, S0, theta_r)
+    if st != 0:
+        raise DomainError(f"no bridge in the table at V = {V:g}, theta = {theta_r:g} rad (status {st})")
+    _, _, kPr, st = T.pinned_dPdV(tab, V0, S0, beta_r, theta_r)
+    if st != 0:
+        raise DomainError(f"pinned inversion failed at V = {V:g}, beta = {beta_r:g} rad (status {st})")
+    kPr /= xi ** 4
     f = C * N_c / (2.0 * d)
     q = math.pi / 4.0
     D = [f * kA, f * kR, f * kP]
     De = D[2] if theta_a > theta_r else D[0]
-    return EffectiveDiffusion(De, 1.0 / (De * q * q), D[0], D[1], D[2], kA, kR, kP, q)
+    Dpr = f * kPr
+
+    def tau(x: float) -> float:
+        return 1.0 / (x * q * q)
+
+    return EffectiveDiffusion(De, tau(De), D[0], D[1], D[2], kA, kR, kP, q, D[1], tau(D[1]), Dpr, tau(Dpr),
+                              beta_r)
