@@ -61,6 +61,14 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "theta_vs_V": (("pdf_time", "volume_bin"), "rad",
                    "mean contact angle of the bridges in the volume bin (NaN: empty bin)"),
     "theta_count": (("pdf_time", "volume_bin"), "1", "bridges in the volume bin"),
+    "adaptive_volume_edge": (("pdf_time", "adaptive_edge"), "R0^3",
+                             "edges of the equal-count volume bins chosen at each PDF time"),
+    "adaptive_volume": (("pdf_time", "adaptive_bin"), "R0^3", "geometric centre of the per-time volume bin"),
+    "adaptive_volume_pdf": (("pdf_time", "adaptive_bin"), "R0^-3",
+                            "probability density of bridge volumes on the per-time bins"),
+    "adaptive_theta_vs_V": (("pdf_time", "adaptive_bin"), "rad",
+                            "mean contact angle in the per-time volume bin (NaN: empty bin)"),
+    "adaptive_theta_count": (("pdf_time", "adaptive_bin"), "1", "bridges in the per-time volume bin"),
     "V": (("bridge",), "R0^3", "final bridge volume"),
     "beta": (("bridge",), "rad", "final filling angle"),
     "theta": (("bridge",), "rad", "final contact angle"),
@@ -72,7 +80,8 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
 _COORDS = ("time", "pdf_time", "volume")
 
 #: Bin means that are undefined for empty bins: NaN is allowed exactly where the count is 0.
-MASKED = {"theta_vs_V": "theta_count", "binned_mean_V": "initial_bin_count"}
+MASKED = {"theta_vs_V": "theta_count", "binned_mean_V": "initial_bin_count",
+          "adaptive_theta_vs_V": "adaptive_theta_count"}
 
 
 def _attr_value(key: str, v: Any) -> Any:

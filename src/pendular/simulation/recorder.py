@@ -15,6 +15,12 @@ more than the integrator resolves since its label was last set,
 flows stop, the sign of dV is round-off and the raw mode flips with it; the kept
 label is the last one the dynamics resolved. Memory: 1 B (int8 label) + 4 B
 (float32 V_ref) per starting bridge.
+
+PDFs come twice: on the fixed log bins over [0.5 min V0, 2 max V0] (``volume_pdf``)
+and on bins chosen per PDF time (``adaptive_*``): k equal-count bins between that
+time's quantiles, k = min(n_volume_bins, n0 // 10) (at least 1), so every bin holds
+about n / k >= 10 bridges and late, narrow distributions keep k points instead of
+the 2-3 fixed bins they fall into. <theta>(V) is taken on both.
 """
 
 from __future__ import annotations
@@ -67,6 +73,11 @@ class Recorder:
         self.pdf: list[np.ndarray] = []
         self.theta_mean: list[np.ndarray] = []
         self.theta_count: list[np.ndarray] = []
+        self.n_adaptive = max(1, min(int(n_volume_bins), self.n0 // 10))
+        self.apdf_edges: list[np.ndarray] = []
+        self.apdf: list[np.ndarray] = []
+        self.atheta_mean: list[np.ndarray] = []
+        self.atheta_count: list[np.ndarray] = []
 
     def set_resolution(self, atol: float, rtol: float) -> None:
         """The integrator's tolerances (atol [R0^3], rtol): volume changes below atol + rtol |V|
@@ -133,6 +144,12 @@ class Recorder:
             m, c = ob.theta_vs_volume(st.V, st.theta, self.pdf_edges)
             self.theta_mean.append(m)
             self.theta_count.append(c)
+            e = adaptive_edges(st.V, self.n_adaptive)
+            self.apdf_edges.append(e)
+            self.apdf.append(ob.volume_pdf(st.V, e))
+            m, c = ob.theta_vs_volume(st.V, st.theta, e)
+            self.atheta_mean.append(m)
+            self.atheta_count.append(c)
 
     # ---- checkpoints ------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -154,6 +171,9 @@ class Recorder:
         r.__dict__.update(d)
         for k in ("t", "rows", "binned", "pdf_t", "pdf", "theta_mean", "theta_count"):
             r.__dict__[k] = list(d[k])
+        for k in ("apdf_edges", "apdf", "atheta_mean", "atheta_count"):   # absent in older checkpoints
+            r.__dict__[k] = list(d.get(k, []))
+        r.n_adaptive = int(d.get("n_adaptive", max(1, min(len(d["pdf_edges"]) - 1, r.n0 // 10))))
         r.n0, r.total0 = int(d["n0"]), float(d["total0"])
         r.theta_classes = tuple(float(x) for x in d["theta_classes"])
         if "resolution" not in d:   # a checkpoint written before labels were kept: they start afresh
@@ -178,4 +198,22 @@ class Recorder:
             "binned_mean_V": stack(self.binned, ni), "initial_bin_lo": self.init_edges[:-1],
             "initial_bin_hi": self.init_edges[1:],
             "initial_bin_count": np.bincount(self.label, minlength=ni)})
+        if len(self.apdf) == len(self.pdf):   # a run continued from an older checkpoint has none
+            ka = self.n_adaptive
+            ea = stack(self.apdf_edges, ka + 1)
+            out.update({"adaptive_volume_edge": ea, "adaptive_volume": np.sqrt(ea[:, 1:] * ea[:, :-1]),
+                        "adaptive_volume_pdf": stack(self.apdf, ka), "adaptive_theta_vs_V": stack(self.atheta_mean, ka),
+                        "adaptive_theta_count": stack(self.atheta_count, ka)})
         return out
+
+
+def adaptive_edges(V: np.ndarray, k: int) -> np.ndarray:
+    """k equal-count bin edges (k+1,) over the volumes V [R0^3]: quantiles, the last edge just above max V
+    (so the largest bridge is in the last bin); log-spaced over [min, max] where quantiles coincide."""
+    V = np.asarray(V, dtype=np.float64)
+    lo, hi = float(V.min()), float(V.max())
+    e = np.quantile(V, np.linspace(0.0, 1.0, k + 1))
+    e[0], e[-1] = lo, np.nextafter(hi, np.inf)
+    if not np.all(np.diff(e) > 0):
+        e = np.geomspace(lo * (1 - 1e-9), hi * (1 + 1e-9), k + 1)
+    return e

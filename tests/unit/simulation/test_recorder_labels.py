@@ -4,6 +4,7 @@ was set lies below the integrator's resolution atol + rtol |V|."""
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from pendular.simulation.recorder import Recorder
 
@@ -67,3 +68,22 @@ def test_meanfield_labels_stop_flipping_once_flows_stop():
     for name in ("fraction_advancing", "fraction_pinned", "fraction_receding"):
         f = ds[name].values[late]
         assert np.all(f == f[0]), (name, f)
+
+
+def test_adaptive_pdf_bins_follow_each_time():
+    """Equal-count bins per PDF time: a narrow late distribution keeps all k bins (the fixed bins over
+    the t = 0 range put it into a few), each bin holds n/k bridges, and the density integrates to 1."""
+    rng = np.random.default_rng(3)
+    V0 = rng.exponential(0.02, 2000)
+    rec = Recorder(V0, None, V0.sum(), [0.0, 1.0], 30, 4, tolerances=(1e-9, 1e-4))
+    rec.record(_state(0.0, V0, np.ones(V0.size)), None, 0.0)
+    Vl = 0.02 * (1 + 0.01 * rng.standard_normal(V0.size))
+    rec.record(_state(1.0, Vl, np.zeros(V0.size)), None, 0.0)
+    d = rec.data()
+    e, pdf, cnt = d["adaptive_volume_edge"], d["adaptive_volume_pdf"], d["adaptive_theta_count"]
+    assert e.shape == (2, 31) and np.all(np.diff(e, axis=1) > 0)
+    for k in range(2):
+        assert float((pdf[k] * np.diff(e[k])).sum()) == pytest.approx(1.0, rel=1e-12)
+        assert cnt[k].sum() == V0.size and cnt[k].min() >= 60 and cnt[k].max() <= 75
+    fixed = d["volume_pdf"][1] > 0
+    assert fixed.sum() <= 3   # the defect this fixes: the late PDF on the t = 0 bins has 2-3 points
