@@ -12,7 +12,7 @@ import numpy as np
 from pendular.errors import DomainError
 
 __all__ = ["summary", "log_time_grid", "volume_pdf", "theta_vs_volume", "initial_volume_bins",
-           "binned_mean_volume", "SCALARS"]
+           "binned_mean_volume", "adaptive_edges", "SCALARS"]
 
 #: Names (and units) of the scalar series recorded at every output time.
 SCALARS = {
@@ -91,3 +91,15 @@ def binned_mean_volume(V, label, n_bins: int):
     s = np.bincount(label, weights=V, minlength=n_bins)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(cnt > 0, s / np.maximum(cnt, 1), np.nan), cnt
+
+
+def adaptive_edges(V: np.ndarray, k: int) -> np.ndarray:
+    """k equal-count bin edges (k+1,) over the volumes V [R0^3]: quantiles, the last edge just above max V
+    (so the largest bridge is in the last bin); log-spaced over [min, max] where quantiles coincide."""
+    V = np.asarray(V, dtype=np.float64)
+    lo, hi = float(V.min()), float(V.max())
+    e = np.quantile(V, np.linspace(0.0, 1.0, k + 1))
+    e[0], e[-1] = lo, np.nextafter(hi, np.inf)
+    if not np.all(np.diff(e) > 0):
+        e = np.geomspace(lo * (1 - 1e-9), hi * (1 + 1e-9), k + 1)
+    return e

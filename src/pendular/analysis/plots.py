@@ -39,6 +39,7 @@ __all__ = [
     "bin_colours",
     "bin_label",
     "degree_ticks",
+    "adaptive_histogram",
     "save_figure",
 ]
 
@@ -251,6 +252,15 @@ def _pdf_arrays(ds: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     pdf = np.asarray(ds["volume_pdf"])
     v = np.broadcast_to(np.asarray(ds["volume"]), pdf.shape)
     return v, pdf, np.asarray(ds["theta_vs_V"]), np.asarray(ds["theta_count"])
+
+
+def adaptive_histogram(x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(bin centres, density) of samples x on k equal-count bins (the recorder's per-time bins)."""
+    from pendular.analysis.observables import adaptive_edges
+
+    e = adaptive_edges(np.asarray(x, float), k)
+    cnt, _ = np.histogram(x, bins=e)
+    return 0.5 * (e[1:] + e[:-1]), cnt / (x.size * np.diff(e))
 
 
 def plot_volume_pdfs(ds: Any, out: str | os.PathLike[str] | None = None) -> Any:

@@ -130,75 +130,107 @@ def plot_initial_distribution(V, path, *, fit: ExponentialFit | None = None, bin
         plt.close(fig)
 
 
-def _bin_lines(ax, ds, style, label, color=None):
+def _bin_lines(ax, ds, style, with_labels, min_count=3):
+    from pendular.analysis.plots import bin_colours, bin_label
+
     t = ds["time_s"].values
     b = ds["binned_mean_V"].values
     cnt = ds["initial_bin_count"].values
-    first = True
+    lo, hi = ds["initial_bin_lo"].values, ds["initial_bin_hi"].values
+    cols = bin_colours(b.shape[1])
     for k in range(b.shape[1]):
-        if cnt[k] < 3:
+        if cnt[k] < min_count:
             continue
-        ax.loglog(t[1:], b[1:, k], style, color=color or f"C{k % 10}", lw=1.2,
-                  label=label if first else None)
-        first = False
+        ax.loglog(t[1:], b[1:, k], style, color=cols[k], lw=1.2,
+                  label=bin_label(lo[k], hi[k], cnt[k]) if with_labels else None)
 
 
-def plot_binned_relaxation(runs: Mapping[float, Mapping[str, xr.Dataset]], path) -> Path:
-    """Mean volume of each initial-volume bin vs physical time [s], network dashed, mean field solid.
+def _size(ds) -> str:
+    a = ds.attrs
+    return f"{int(a.get('n_beads', 0))} beads, {int(a.get('n_bridges', 0))} bridges"
 
-    runs: {dtheta_deg: {"network": ds, "meanfield": ds}} (either model optional); one panel per dtheta.
-    """
+
+def plot_binned_relaxation(runs: Mapping[float, Mapping[str, xr.Dataset]], path, *, main: float = 25.0,
+                           inset: float = 0.0) -> Path:
+    """Paper Fig. 3: mean volume of each initial-volume bin vs physical time [s] at dtheta = ``main``
+    (network dashed, mean field solid, one colour per bin named in the legend) and, inset, the network
+    at dtheta = ``inset``. runs: {dtheta_deg: {"network": ds, "meanfield": ds}} (either model optional);
+    a missing dtheta is left out."""
+    from matplotlib.lines import Line2D
+
     plt = _pyplot()
-    keys = sorted(runs, reverse=True)
-    fig, axes = plt.subplots(1, len(keys), figsize=(5 * len(keys), 4), squeeze=False)
-    for ax, dth in zip(axes[0], keys):
-        r = runs[dth]
-        if "meanfield" in r:
-            _bin_lines(ax, r["meanfield"], "-", "MF", color="C3")
-        if "network" in r:
-            _bin_lines(ax, r["network"], "--", "NW", color="k")
-        any_ds = next(iter(r.values()))
-        ax.set_title(rf"$\Delta\theta$ = {dth:g}$^\circ$, $\theta_r$ = "
-                     rf"{math.degrees(any_ds.attrs['theta_r']):.3g}$^\circ$, $T_0$ = {any_ds.attrs['T0_s']:.3g} s")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(r"$\langle V\rangle_{\rm bin}$ [$R_0^3$]")
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig, ax = plt.subplots(figsize=(9.5, 5.0), layout="constrained")
+    key = main if main in runs else sorted(runs)[-1]
+    r = runs[key]
+    any_ds = next(iter(r.values()))
+    if "meanfield" in r:
+        _bin_lines(ax, r["meanfield"], "-", True)
+    if "network" in r:
+        _bin_lines(ax, r["network"], "--", "meanfield" not in r)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(r"$\langle V\rangle_{\rm bin}$ [$R_0^3$]")
+    ax.set_title(rf"set-up A, $\Delta\theta$ = {key:g}°, $\theta_r$ = {math.degrees(any_ds.attrs['theta_r']):.3g}°, "
+                 rf"$T_0$ = {any_ds.attrs['T0_s']:.3g} s, {_size(any_ds)}", fontsize=9)
+    style = [Line2D([], [], color="k", ls="--", label="NW (network)"),
+             Line2D([], [], color="k", ls="-", label="MF (mean field)")]
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=7, loc="outside right upper",
+               title="initial volume bins", title_fontsize=7)
+    fig.legend(handles=[h for h, m in zip(style, ("network", "meanfield")) if m in r], fontsize=7,
+               loc="outside right lower")
+    if inset in runs and inset != key and "network" in runs[inset]:
+        ins = ax.inset_axes([0.62, 0.08, 0.36, 0.36])
+        _bin_lines(ins, runs[inset]["network"], "--", False)
+        ins.set_title(rf"NW, $\Delta\theta$ = {inset:g}°", fontsize=7)
+        ins.tick_params(labelsize=6)
     try:
         return save_figure(fig, path, dpi=120)
     finally:
         plt.close(fig)
 
 
+def _classes(ds, ax, t):
+    w = ds.attrs.get("theta_class_deg", float("nan"))
+    for key, lab, c in (("fraction_theta_near_a", rf"$\theta$ > $\theta_a$ - {w:g}°", "C3"),
+                        ("fraction_theta_mid", r"between", "C2"),
+                        ("fraction_theta_near_r", rf"$\theta$ < $\theta_r$ + {w:g}°", "C0")):
+        ax.semilogx(t, ds[key].values[1:], "-", color=c, label=lab)
+
+
 def plot_pdfs_theta_modes(ds: xr.Dataset, path) -> Path:
-    """Three panels: volume PDFs at the stored times; mean theta vs V; mode fractions vs time [s]."""
+    """Paper Fig. 5: (a) volume PDFs at the stored times on per-time equal-count bins; (b) mean theta vs V;
+    (c) the contact-angle classes (theta near theta_a, between, near theta_r) vs time [s]."""
+    from pendular.analysis.plots import _pdf_arrays, run_params
+
     plt = _pyplot()
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
-    v = ds["volume"].values
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
+    v, pdf, th, cnt = _pdf_arrays(ds)
+    marks = "osD^v<>ph*"
     for k, ts in enumerate(ds["pdf_time_s"].values):
-        pdf = ds["volume_pdf"].values[k]
-        ok = pdf > 0
-        ax[0].loglog(v[ok], pdf[ok], "-o", ms=3, label=f"t = {ts:.3g} s")
-        th = ds["theta_vs_V"].values[k]
-        good = ds["theta_count"].values[k] > 0
-        ax[1].semilogx(v[good], np.degrees(th[good]), "-o", ms=3, label=f"t = {ts:.3g} s")
+        ok = pdf[k] > 0
+        ax[0].loglog(v[k][ok], pdf[k][ok], "-", marker=marks[k % 10], mfc="none", ms=4, lw=1,
+                     label=f"t = {ts:.3g} s", zorder=3 + k)
+        good = cnt[k] > 0
+        ax[1].semilogx(v[k][good], np.degrees(th[k][good]), "-", marker=marks[k % 10], mfc="none", ms=4, lw=1,
+                       label=f"t = {ts:.3g} s", zorder=3 + k)
     ax[0].set_xlabel(r"$V$ [$R_0^3$]")
     ax[0].set_ylabel(r"pdf [$R_0^{-3}$]")
+    ax[0].set_title("(a) volume PDFs (equal-count bins per time)", fontsize=9)
     ax[0].legend(fontsize=7)
     ax[1].set_xlabel(r"$V$ [$R_0^3$]")
     ax[1].set_ylabel(r"$\langle\theta\rangle$ [deg]")
-    for a in (ds.attrs["theta_r"], ds.attrs["theta_a"]):
-        ax[1].axhline(math.degrees(a), color="gray", lw=0.5)
+    for a, name in ((ds.attrs["theta_r"], r"$\theta_r$"), (ds.attrs["theta_a"], r"$\theta_a$")):
+        ax[1].axhline(math.degrees(a), color="k", ls=(0, (6, 3)), lw=0.8, zorder=20,
+                      label=f"{name} = {math.degrees(a):.3g}°")
+    ax[1].set_title(r"(b) mean contact angle against volume", fontsize=9)
+    ax[1].legend(fontsize=7)
     t = ds["time_s"].values[1:]
-    f = mode_fractions(ds)[1:]
-    for j, name in enumerate(("advancing", "pinned", "receding")):
-        ax[2].semilogx(t, f[:, j], label=name)
+    _classes(ds, ax[2], t)
     ax[2].set_xlabel("t [s]")
     ax[2].set_ylabel("fraction of bridges")
     ax[2].set_ylim(-0.02, 1.02)
-    ax[2].legend(fontsize=8)
-    fig.suptitle(f"set-up A, {ds.attrs['model']}, dtheta = {ds.attrs['dtheta_deg']:.3g} deg")
-    fig.tight_layout()
+    ax[2].set_title("(c) contact-angle classes", fontsize=9)
+    ax[2].legend(fontsize=7)
+    fig.suptitle(f"set-up A: {run_params(ds)}, {_size(ds)}", fontsize=9)
     try:
         return save_figure(fig, path, dpi=120)
     finally:
@@ -206,32 +238,37 @@ def plot_pdfs_theta_modes(ds: xr.Dataset, path) -> Path:
 
 
 def plot_final_pdf_vs_rpol(runs: Mapping[float, xr.Dataset], path) -> Path:
-    """Final volume PDF for each r_pol (dtheta = 0) and sigma_v^2(t_end) vs r_pol."""
+    """Paper Fig. 4: final volume PDF (V / <V>, equal-count bins) for each r_pol; inset sigma_v(t_end) vs r_pol."""
+    from pendular.analysis.plots import adaptive_histogram
+
     plt = _pyplot()
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    fig, ax = plt.subplots(figsize=(6.5, 4.6), layout="constrained")
     keys = sorted(runs)
-    for r in keys:
+    marks = "osD^v<>ph*"
+    for i, r in enumerate(keys):
         ds = runs[r]
-        if "V" in ds and "alive" in ds:  # the final state itself: a histogram of V / <V> on fine bins
+        if "V" in ds and "alive" in ds:
             V = ds["V"].values[ds["alive"].values == 1]
-            x = V / V.mean()
-            cnt, e = np.histogram(x, bins=40, range=(0.0, max(2.0, float(x.max()))))
-            ax[0].semilogy(0.5 * (e[1:] + e[:-1]), np.where(cnt > 0, cnt / (x.size * np.diff(e)), np.nan),
-                           "-o", ms=3, label=f"r_pol = {r:g}")
-            xlabel = r"$V(t_{end}) / \langle V\rangle$"
         else:
-            pdf = ds["volume_pdf"].values[-1] * ds["mean_V"].values[-1]
-            ok = pdf > 0
-            ax[0].semilogy(ds["volume"].values[ok] / ds["mean_V"].values[-1], pdf[ok], "-o", ms=3,
-                           label=f"r_pol = {r:g}")
-            xlabel = r"$V(t_{end}) / \langle V\rangle$"
-    ax[0].set_xlabel(xlabel)
-    ax[0].set_ylabel("pdf")
-    ax[0].legend(fontsize=8)
-    ax[1].plot(keys, [final_variance(runs[r]) for r in keys], "o-")
-    ax[1].set_xlabel(r"$r_{pol}$")
-    ax[1].set_ylabel(r"$\sigma_v^2(t_{end})$ [$R_0^6$]")
-    fig.tight_layout()
+            V = None
+        if V is not None and V.size >= 20:
+            x = V / V.mean()
+            c, dens = adaptive_histogram(x, max(2, min(30, x.size // 10)))
+        else:
+            c = ds["adaptive_volume"].values[-1] / ds["mean_V"].values[-1]
+            dens = ds["adaptive_volume_pdf"].values[-1] * ds["mean_V"].values[-1]
+        ax.semilogy(c, dens, "-", marker=marks[i % 10], mfc="none", ms=4, lw=1, label=f"$r_{{pol}}$ = {r:g}")
+    ax.set_xlabel(r"$V(t_{end}) / \langle V\rangle$")
+    ax.set_ylabel("pdf")
+    ds0 = runs[keys[0]]
+    ax.set_title(rf"set-up A, final PDFs, $\Delta\theta$ = {ds0.attrs['dtheta_deg']:.3g}°, "
+                 rf"$t_{{end}}$ = {ds0['time_s'].values[-1]:.3g} s, {_size(ds0)}", fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")
+    ins = ax.inset_axes([0.62, 0.6, 0.35, 0.35])
+    ins.plot(keys, [math.sqrt(final_variance(runs[r])) for r in keys], "o-")
+    ins.set_xlabel(r"$r_{pol}$", fontsize=7)
+    ins.set_ylabel(r"$\sigma_v(t_{end})$ [$R_0^3$]", fontsize=7)
+    ins.tick_params(labelsize=6)
     try:
         return save_figure(fig, path, dpi=120)
     finally:

@@ -144,7 +144,7 @@ class Recorder:
             m, c = ob.theta_vs_volume(st.V, st.theta, self.pdf_edges)
             self.theta_mean.append(m)
             self.theta_count.append(c)
-            e = adaptive_edges(st.V, self.n_adaptive)
+            e = ob.adaptive_edges(st.V, self.n_adaptive)
             self.apdf_edges.append(e)
             self.apdf.append(ob.volume_pdf(st.V, e))
             m, c = ob.theta_vs_volume(st.V, st.theta, e)
@@ -206,14 +206,3 @@ class Recorder:
                         "adaptive_theta_count": stack(self.atheta_count, ka)})
         return out
 
-
-def adaptive_edges(V: np.ndarray, k: int) -> np.ndarray:
-    """k equal-count bin edges (k+1,) over the volumes V [R0^3]: quantiles, the last edge just above max V
-    (so the largest bridge is in the last bin); log-spaced over [min, max] where quantiles coincide."""
-    V = np.asarray(V, dtype=np.float64)
-    lo, hi = float(V.min()), float(V.max())
-    e = np.quantile(V, np.linspace(0.0, 1.0, k + 1))
-    e[0], e[-1] = lo, np.nextafter(hi, np.inf)
-    if not np.all(np.diff(e) > 0):
-        e = np.geomspace(lo * (1 - 1e-9), hi * (1 + 1e-9), k + 1)
-    return e
