@@ -32,6 +32,13 @@ def main(argv: list[str] | None = None) -> dict:
     result = run_sweep(cfg, dtheta, ["network"], args.out_dir,
                        log=lambda m: print(m, file=sys.stderr), L=args.L, t_end=args.t_end,
                        progress=False if args.no_progress else None)
+    from pendular.analysis.paper_figures import plot_fig7, sweep_table
+    from pendular.io.results import open_results
+
+    datasets = [open_results(f) for f in result["files"]]
+    table = sweep_table(datasets)
+    result["plateau_check"] = table
+    result["fig7"] = str(plot_fig7(datasets, Path(args.out_dir) / "fig7_sigma_v2_vs_dtheta.png", table))
     (Path(args.out_dir) / "summary.json").write_text(json.dumps(result, indent=1))
     return result
 

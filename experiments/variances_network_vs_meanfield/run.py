@@ -31,6 +31,16 @@ def main(argv: list[str] | None = None) -> dict:
     result = run_sweep(cfg, dtheta, ["network", "meanfield"], args.out_dir,
                        log=lambda m: print(m, file=sys.stderr), L=args.L, t_end=args.t_end,
                        progress=False if args.no_progress else None)
+    from pendular.analysis.paper_figures import plot_fig6
+    from pendular.analysis.plots import noise_floor
+    from pendular.io.results import open_results
+
+    datasets = [open_results(f) for f in result["files"]]
+    result["fig6"] = str(plot_fig6(datasets, Path(args.out_dir) / "fig6_variances_nw_vs_mf.png"))
+    result["noise_floor"] = {Path(f).stem: dict(zip(("sigma_v2", "sigma_p2"), noise_floor(ds)))
+                             for f, ds in zip(result["files"], datasets)}
+    result["final"] = {Path(f).stem: {k: float(ds[k].values[-1]) for k in ("sigma_v2", "sigma_p2")}
+                       for f, ds in zip(result["files"], datasets)}
     (Path(args.out_dir) / "summary.json").write_text(json.dumps(result, indent=1))
     return result
 

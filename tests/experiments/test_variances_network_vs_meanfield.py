@@ -43,3 +43,6 @@ def test_network_vs_meanfield_variances(script, tmp_path):
     assert rel.max() < 0.05, rel
     figs = script(FOLDER, "plot").main(["--out-dir", str(out)])
     assert all(p.stat().st_size > 5000 for p in figs)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["noise_floor"]) == {f"{m}_dtheta{d:g}" for m in ("network", "meanfield") for d in (0, 25)}
+    assert (out / "fig6_variances_nw_vs_mf.png").stat().st_size > 20000
