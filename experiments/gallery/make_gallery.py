@@ -36,6 +36,18 @@ def _publish(src: str | Path, name: str) -> str:
     return f"figures/{name}"
 
 
+def _fig6_from_files(d: Path) -> dict:
+    from pendular.analysis.plots import noise_floor
+    from pendular.io.results import open_results
+
+    figs = _script("variances_network_vs_meanfield", "plot").main(["--out-dir", str(d)])
+    files = sorted(d.glob("*_dtheta*.nc"))
+    dss = [open_results(f) for f in files]
+    return {"fig6": str(figs[0]),
+            "final": {f.stem: {k: float(ds[k].values[-1]) for k in ("sigma_v2", "sigma_p2")} for f, ds in zip(files, dss)},
+            "noise_floor": {f.stem: dict(zip(("sigma_v2", "sigma_p2"), noise_floor(ds))) for f, ds in zip(files, dss)}}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--L", type=int, default=20)
@@ -45,6 +57,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--t-end-a", type=float, default=1.0)
     ap.add_argument("--work", default=str(HERE / "results"))
     ap.add_argument("--only", default="fig2,fig3,fig4,fig5,fig6,fig7")
+    ap.add_argument("--reuse", action="store_true", help="redraw Fig. 6 from WORK/fig6/*.nc if all four exist")
     args = ap.parse_args(argv)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -85,9 +98,12 @@ def main(argv: list[str] | None = None) -> dict:
                           "size": A, "numbers": r["runs"]})
     if "fig6" in only:
         t0 = time.perf_counter()
-        r = _script("variances_network_vs_meanfield", "run").main(
-            ["--L", str(args.L), "--t-end", str(args.t_end_b), "--dtheta", "0,25", "--out-dir", str(work / "fig6"),
-             "--no-progress"])
+        if args.reuse and len(list((work / "fig6").glob("*_dtheta*.nc"))) == 4:
+            r = _fig6_from_files(work / "fig6")
+        else:
+            r = _script("variances_network_vs_meanfield", "run").main(
+                ["--L", str(args.L), "--t-end", str(args.t_end_b), "--dtheta", "0,25", "--out-dir",
+                 str(work / "fig6"), "--no-progress"])
         done("fig6", t0, {"png": _publish(r["fig6"], "fig6_setup_b_variances_nw_vs_mf_dtheta0_25.png"),
                           "size": B, "numbers": {"final": r["final"], "noise_floor": r["noise_floor"]}})
     if "fig7" in only:

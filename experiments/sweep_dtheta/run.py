@@ -38,7 +38,9 @@ def main(argv: list[str] | None = None) -> dict:
     datasets = [open_results(f) for f in result["files"]]
     table = sweep_table(datasets)
     result["plateau_check"] = table
-    result["fig7"] = str(plot_fig7(datasets, Path(args.out_dir) / "fig7_sigma_v2_vs_dtheta.png", table))
+    fig7 = Path(args.out_dir) / "fig7_sigma_v2_vs_dtheta.png"
+    plot_fig7(datasets, fig7, table)
+    result["fig7"] = str(fig7)
     (Path(args.out_dir) / "summary.json").write_text(json.dumps(result, indent=1))
     return result
 

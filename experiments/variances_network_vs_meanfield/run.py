@@ -36,7 +36,9 @@ def main(argv: list[str] | None = None) -> dict:
     from pendular.io.results import open_results
 
     datasets = [open_results(f) for f in result["files"]]
-    result["fig6"] = str(plot_fig6(datasets, Path(args.out_dir) / "fig6_variances_nw_vs_mf.png"))
+    fig6 = Path(args.out_dir) / "fig6_variances_nw_vs_mf.png"
+    plot_fig6(datasets, fig6)
+    result["fig6"] = str(fig6)
     result["noise_floor"] = {Path(f).stem: dict(zip(("sigma_v2", "sigma_p2"), noise_floor(ds)))
                              for f, ds in zip(result["files"], datasets)}
     result["final"] = {Path(f).stem: {k: float(ds[k].values[-1]) for k in ("sigma_v2", "sigma_p2")}

@@ -43,19 +43,20 @@ def plot_fig6(datasets: Sequence[Any], out: str | os.PathLike[str] | None = None
         for ax, ins, name, f in ((ax_p, insets[0], "sigma_p2", fp), (ax_v, insets[1], "sigma_v2", fv)):
             y = ds[name].values
             _above_below(ax, t, y, f, color=c, label=label_of(ds), **_style(ds))
-            m = t <= early
+            # sigma_p^2 from the first output on: at t = 0 the tiniest draws' pressures dominate it
+            m = (t <= early) & ((t > 0) if name == "sigma_p2" else True)
             ins.plot(t[m], y[m], color=c, lw=1.0, **_style(ds))
     for ax, ins, f, lab in ((ax_p, insets[0], fp, r"$\sigma_P^2$ [$(\gamma/R_0)^2$]"),
                             (ax_v, insets[1], fv, r"$\sigma_V^2$ [$R_0^6$]")):
         _floor_band(ax, f, "below integrator resolution")
         ax.set_xlabel("t [T0]")
         ax.set_ylabel(lab)
-        ax.legend(fontsize="x-small", loc="upper right")
-        ins.set_title(f"linear, t ≤ {early:.2g} T0", fontsize=6)
+        ins.set_title(f"linear axes, t ≤ {early:.2g} T0" + (" (t > 0)" if ax is ax_p else ""), fontsize=6)
         ins.tick_params(labelsize=5)
         ins.ticklabel_format(style="sci", scilimits=(-2, 2))
         ins.xaxis.get_offset_text().set_fontsize(5)
         ins.yaxis.get_offset_text().set_fontsize(5)
+    fig.legend(*ax_v.get_legend_handles_labels(), loc="outside lower center", ncol=5, fontsize="x-small")
     fig.suptitle("set-up B: " + _common_title(datasets), fontsize="small")
     return _save(fig, out)
 
