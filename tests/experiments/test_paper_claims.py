@@ -69,11 +69,12 @@ def test_final_distribution_becomes_bimodal():
     assert bimodality(V0)["dip"] > 0.5 or bimodality(V0)["n_peaks"] == 1
 
 
+@pytest.mark.slow
 def test_hysteresis_widens_final_distribution_more_than_polydispersity(script, tmp_path):
     """Set-up A at reduced size (120 beads, 2 shaking cycles): the final relative width sigma_v/<V>
     at dtheta = 25 deg on a nearly monodisperse bed (r_pol = 0.8) exceeds that at dtheta = 0 on the
     most polydisperse bed of the rpol experiment (r_pol = 0.5), where only the bead sizes (Derjaguin
-    xi^3) keep the volumes apart."""
+    xi^3) keep the volumes apart. Slow: 171 s on the loaded 2-core machine (two bed preparations)."""
     small = ["--n-beads", "120", "--cycles", "2", "--no-progress", "--t-end", "0.5"]
     poly = script("setup_a_rpol", "run").main(small + ["--r-pol", "0.5", "--out-dir", str(tmp_path / "r")])
     hyst = script("setup_a_pdfs", "run").main(small + ["--out-dir", str(tmp_path / "h")])
