@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--t-end-a", type=float, default=1.0)
     ap.add_argument("--work", default=str(HERE / "results"))
     ap.add_argument("--only", default="fig2,fig3,fig4,fig5,fig6,fig7")
-    ap.add_argument("--reuse", action="store_true", help="redraw Fig. 6 from WORK/fig6/*.nc if all four exist")
+    ap.add_argument("--reuse", action="store_true", help="redraw Figs. 6, 7 from WORK/fig6, fig7/*.nc if all their files exist")
     args = ap.parse_args(argv)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -108,8 +108,12 @@ def main(argv: list[str] | None = None) -> dict:
                           "size": B, "numbers": {"final": r["final"], "noise_floor": r["noise_floor"]}})
     if "fig7" in only:
         t0 = time.perf_counter()
-        r = _script("sweep_dtheta", "run").main(["--L", str(args.L), "--t-end", str(args.t_end_b), "--out-dir",
-                                                 str(work / "fig7"), "--no-progress"])
+        if args.reuse and len(list((work / "fig7").glob("network_dtheta*.nc"))) == 5:
+            table = _script("sweep_dtheta", "plot").main(["--out-dir", str(work / "fig7")])
+            r = {"fig7": str(work / "fig7" / "fig7_sigma_v2_vs_dtheta.png"), "plateau_check": table}
+        else:
+            r = _script("sweep_dtheta", "run").main(["--L", str(args.L), "--t-end", str(args.t_end_b), "--out-dir",
+                                                     str(work / "fig7"), "--no-progress"])
         done("fig7", t0, {"png": _publish(r["fig7"], "fig7_setup_b_sigma_v2_vs_dtheta.png"), "size": B,
                           "numbers": r["plateau_check"]})
     write_markdown(out, args)

@@ -95,8 +95,8 @@ def plot_fig7(datasets: Sequence[Any], out: str | os.PathLike[str] | None = None
     _floor_band(ax, fv, "below integrator resolution")
     ax.set_xlabel("t [T0]")
     ax.set_ylabel(r"$\sigma_V^2$ [$R_0^6$]")
-    ax.legend(fontsize="x-small", loc="lower left")
-    ins = ax.inset_axes([0.60, 0.56, 0.37, 0.38])
+    ax.legend(fontsize="x-small", loc="upper right", ncol=3)   # above the plateaus
+    ins = ax.inset_axes([0.12, 0.12, 0.40, 0.32])   # bottom left, clear of the dtheta = 0 tail
     rows = [r for r in table["runs"] if r["dtheta_deg"] > 0 and not r["below_floor"]]
     x = np.array([r["dtheta_deg"] for r in rows])
     y = np.array([r["sigma_v2_end"] for r in rows])
