@@ -93,8 +93,10 @@ def test_hysteresis_widens_final_distribution_more_than_polydispersity(script, t
 def test_dtheta0_decay_slope_tends_to_minus_three_halves():
     """dtheta = 0: slope of ln sigma_v^2 against ln t over t = 0.005 ... 0.04 T0 (after the nonlinear
     start, ~2 tau_e, before the box's slowest mode takes over). Measured: L = 16: -2.3, 24: -2.2,
-    32: -1.9, 48: -1.5; the finite box steepens it, and it approaches the diffusive -3/2 (d = 3) as L
-    grows. About 3 minutes (L = 48: 330 000 bridges)."""
+    32: -1.9, 48: -1.5 (window means of the local slopes); the finite box steepens it, and it approaches
+    the diffusive -3/2 (d = 3) as L grows. Not yet a clean power law at L = 48: the local slope runs
+    from -1.71 through -1.36 (t = 0.027) before the box steepens it again, so the window value is a
+    balance of the nonlinear start and the finite size. About 3 minutes (L = 48: 330 000 bridges)."""
     s16 = window_slope(*(run_b(16, 0.0, 1.0)[k].values for k in ("time", "sigma_v2")), 0.005, 0.04)[0]
     s48 = window_slope(*(run_b(48, 0.0, 1.0)[k].values for k in ("time", "sigma_v2")), 0.005, 0.04)[0]
     assert s16 < s48 - 0.3
