@@ -181,7 +181,7 @@ def plot_binned_relaxation(runs: Mapping[float, Mapping[str, xr.Dataset]], path,
         ins = ax.inset_axes([0.62, 0.08, 0.36, 0.36])
         _bin_lines(ins, runs[inset]["network"], "--", False)
         ins.set_title(rf"NW, $\Delta\theta$ = {inset:g}°", fontsize=7)
-        ins.tick_params(labelsize=6)
+        ins.tick_params(which="both", labelsize=6)
     try:
         return save_figure(fig, path, dpi=120)
     finally:
@@ -268,7 +268,7 @@ def plot_final_pdf_vs_rpol(runs: Mapping[float, xr.Dataset], path) -> Path:
     ins.plot(keys, [math.sqrt(final_variance(runs[r])) for r in keys], "o-")
     ins.set_xlabel(r"$r_{pol}$", fontsize=7)
     ins.set_ylabel(r"$\sigma_v(t_{end})$ [$R_0^3$]", fontsize=7)
-    ins.tick_params(labelsize=6)
+    ins.tick_params(which="both", labelsize=6)
     try:
         return save_figure(fig, path, dpi=120)
     finally:
