@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--t-end-a", type=float, default=1.0)
     ap.add_argument("--work", default=str(HERE / "results"))
     ap.add_argument("--only", default="fig2,fig3,fig4,fig5,fig6,fig7")
-    ap.add_argument("--reuse", action="store_true", help="redraw Figs. 6, 7 from WORK/fig6, fig7/*.nc if all their files exist")
+    ap.add_argument("--reuse", action="store_true", help="redraw Figs. 3-7 from the files in WORK/figN where a previous run left them")
     args = ap.parse_args(argv)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -82,18 +82,30 @@ def main(argv: list[str] | None = None) -> dict:
                           "numbers": r["mode_switches"]})
     if "fig3" in only:
         t0 = time.perf_counter()
-        r = _script("setup_a_relaxation", "run").main(setup_a + ["--out-dir", str(work / "fig3")])
+        if args.reuse and (work / "fig3" / "summary.json").exists():   # redraw from the files
+            r = json.loads((work / "fig3" / "summary.json").read_text())
+            r["figure"] = str(_script("setup_a_relaxation", "plot").main(["--out-dir", str(work / "fig3")]))
+        else:
+            r = _script("setup_a_relaxation", "run").main(setup_a + ["--out-dir", str(work / "fig3")])
         done("fig3", t0, {"png": _publish(r["figure"], "fig3_setup_a_binned_relaxation_dtheta25_inset0.png"),
                           "size": A, "numbers": {"bed": r["bed"], "mf_deviation_early": r.get("mf_deviation_early"),
                                                  "runs": r["runs"]}})
     if "fig4" in only:
         t0 = time.perf_counter()
-        r = _script("setup_a_rpol", "run").main(setup_a + ["--out-dir", str(work / "fig4")])
+        if args.reuse and (work / "fig4" / "summary.json").exists():   # redraw from the files
+            r = json.loads((work / "fig4" / "summary.json").read_text())
+            r["figure"] = str(_script("setup_a_rpol", "plot").main(["--out-dir", str(work / "fig4")]))
+        else:
+            r = _script("setup_a_rpol", "run").main(setup_a + ["--out-dir", str(work / "fig4")])
         done("fig4", t0, {"png": _publish(r["figure"], "fig4_setup_a_final_pdf_vs_rpol.png"), "size": A,
                           "numbers": r["runs"]})
     if "fig5" in only:
         t0 = time.perf_counter()
-        r = _script("setup_a_pdfs", "run").main(setup_a + ["--out-dir", str(work / "fig5")])
+        if args.reuse and (work / "fig5" / "summary.json").exists():   # redraw from the files
+            r = json.loads((work / "fig5" / "summary.json").read_text())
+            r["runs"][0]["figure"] = str(_script("setup_a_pdfs", "plot").main(["--out-dir", str(work / "fig5")])[0])
+        else:
+            r = _script("setup_a_pdfs", "run").main(setup_a + ["--out-dir", str(work / "fig5")])
         done("fig5", t0, {"png": _publish(r["runs"][0]["figure"], "fig5_setup_a_pdfs_theta_classes_dtheta25.png"),
                           "size": A, "numbers": r["runs"]})
     if "fig6" in only:
