@@ -4,7 +4,7 @@ Usage: python make_gallery.py [--L 20] [--t-end-b 10] [--n-beads 400] [--cycles 
                               [--work DIR] [--only fig2,fig3,...]
 Set-up B (Figs. 6, 7) on the L^3 lattice; set-up A (Figs. 3-5) on a bed of --n-beads beads prepared
 with --cycles shaking cycles. Each figure's caption in docs/gallery.md states its parameters, its size
-and the numbers measured on it (also in WORK/gallery.json). The paper's sizes: L = 200, set-up A
+and the numbers measured on it (also in WORK/gallery.json and docs/figures/gallery.json). The paper's sizes: L = 200, set-up A
 >= 10 000 beads (the lead reruns at scale with these options).
 """
 
@@ -129,6 +129,7 @@ def main(argv: list[str] | None = None) -> dict:
         done("fig7", t0, {"png": _publish(r["fig7"], "fig7_setup_b_sigma_v2_vs_dtheta.png"), "size": B,
                           "numbers": r["plateau_check"]})
     write_markdown(out, args)
+    atomic_write(FIGS / "gallery.json", lambda fh: fh.write(json.dumps(out, indent=1, default=str).encode()))
     return out
 
 
