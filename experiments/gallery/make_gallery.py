@@ -71,7 +71,9 @@ def main(argv: list[str] | None = None) -> dict:
     A = f"{args.n_beads} beads, {args.cycles} shaking cycles"
 
     def done(key, t0, entry):
-        entry["wall_s"] = round(time.perf_counter() - t0, 1)
+        # a redraw keeps the run's own time (None where it was not recorded)
+        entry["wall_s"] = (out.get(key, {}).get("wall_s") if args.reuse and key != "fig2"
+                           else round(time.perf_counter() - t0, 1))
         out[key] = entry
         atomic_write(gj, lambda fh: fh.write(json.dumps(out, indent=1, default=str).encode()))
 
@@ -149,7 +151,8 @@ def write_markdown(out: dict, args) -> Path:
              "Gamma = 3, 50 Hz), T0 = 2.1e5 s. Times in T0 (set-up B) or seconds (set-up A). Grey bands: "
              "below the integrator's resolution, (atol + rtol <V>)^2 for sigma_v^2 and (rtol |<P>|)^2 for "
              "sigma_p^2; curves are drawn faint there. The paper's sizes are L = 200 and beds of >= 10 000 "
-             "beads; these figures are smaller, as stated in each caption.", ""]
+             "beads; these figures are smaller, as stated in each caption. Set-up A (Figs. 3-5) took about 18 min "
+             "together on 2 shared cores (mostly bed preparation).", ""]
     caps = {
         "fig2": ("Fig. 2: P-V diagram of one bridge (touching beads, S = 0, dtheta = 25°) driven through a "
                  "volume cycle; advancing (red), pinned (green), receding (blue) path with arrows in the driving "
@@ -172,7 +175,8 @@ def write_markdown(out: dict, args) -> Path:
         e = out.get(key)
         if not e:
             continue
-        lines += [f"![{key}]({e['png']})", "", f"*{caps[key]} Size: {e['size']}. Made in {e['wall_s']} s.*", ""]
+        made = f" Made in {e['wall_s']} s." if e.get("wall_s") else ""
+        lines += [f"![{key}]({e['png']})", "", f"*{caps[key]} Size: {e['size']}.{made}*", ""]
         n = e["numbers"]
         if key == "fig7":
             rows = ", ".join(f"{r['dtheta_deg']:g}°: {_fmt(r['sigma_v2_end'])} (slope {_fmt(r['late_slope'], 2)}"
@@ -183,8 +187,12 @@ def write_markdown(out: dict, args) -> Path:
                    else f"no fit ({n.get('fit_error')})")
             lines += [f"Measured sigma_v^2(t_end) [R0^6]: {rows}; {fit}; paper: about 3.", ""]
         elif key == "fig6":
+            def val(k, v, q):
+                fl = n["noise_floor"][k][q]
+                return f"< {_fmt(fl, 2)} (noise floor)" if v[q] < fl else _fmt(v[q])
+
             lines += ["Measured at t_end: " + "; ".join(
-                f"{k}: sigma_v^2 = {_fmt(v['sigma_v2'])}, sigma_p^2 = {_fmt(v['sigma_p2'])}" for k, v in
+                f"{k}: sigma_v^2 = {val(k, v, 'sigma_v2')}, sigma_p^2 = {val(k, v, 'sigma_p2')}" for k, v in
                 sorted(n["final"].items())) + ".", ""]
         elif key == "fig4":
             lines += ["Measured sigma_v^2(t_end) [R0^6]: " + ", ".join(

@@ -230,7 +230,7 @@ def plot_pdfs_theta_modes(ds: xr.Dataset, path) -> Path:
     ax[2].set_ylim(-0.02, 1.02)
     ax[2].set_title("(c) contact-angle classes", fontsize=9)
     ax[2].legend(fontsize=7)
-    fig.suptitle(f"set-up A: {run_params(ds)}, {_size(ds)}", fontsize=9)
+    fig.suptitle(f"set-up A: {run_params(ds)}", fontsize=9)
     try:
         return save_figure(fig, path, dpi=120)
     finally:
