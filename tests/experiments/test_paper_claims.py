@@ -71,12 +71,15 @@ def test_final_distribution_becomes_bimodal():
 
 @pytest.mark.slow
 def test_hysteresis_widens_final_distribution_more_than_polydispersity(script, tmp_path):
-    """Set-up A at reduced size (120 beads, 2 shaking cycles): the final relative width sigma_v/<V>
-    at dtheta = 25 deg on a nearly monodisperse bed (r_pol = 0.8) exceeds that at dtheta = 0 on the
-    most polydisperse bed of the rpol experiment (r_pol = 0.5), where only the bead sizes (Derjaguin
-    xi^3) keep the volumes apart. Slow: 171 s on the loaded 2-core machine (two bed preparations)."""
+    """Set-up A at reduced size (120 beads, 2 shaking cycles, t_end = 0.5 T0), both runs on the r_pol = 0.8
+    bed of the experiments: the final relative width sigma_v/<V> with hysteresis (dtheta = 25 deg) exceeds
+    that of polydispersity alone (dtheta = 0, where only the bead sizes, Derjaguin xi^3, and the gaps keep
+    the volumes apart). Measured on 300-bead beds (3 cycles, t_end = 1 T0): 0.249 vs 0.104 at r_pol = 0.8;
+    but the most polydisperse bed, r_pol = 0.5, reaches 0.261 at dtheta = 0, as wide as hysteresis at
+    r_pol = 0.8 -- so "more than polydispersity" holds here only for the paper's r_pol = 0.8 bed.
+    Slow: ~3 min on the loaded 2-core machine (two bed preparations)."""
     small = ["--n-beads", "120", "--cycles", "2", "--no-progress", "--t-end", "0.5"]
-    poly = script("setup_a_rpol", "run").main(small + ["--r-pol", "0.5", "--out-dir", str(tmp_path / "r")])
+    poly = script("setup_a_rpol", "run").main(small + ["--r-pol", "0.8", "--out-dir", str(tmp_path / "r")])
     hyst = script("setup_a_pdfs", "run").main(small + ["--out-dir", str(tmp_path / "h")])
     from pendular.io.results import open_results
 
@@ -86,7 +89,7 @@ def test_hysteresis_widens_final_distribution_more_than_polydispersity(script, t
 
     cv_poly = cv(poly["runs"][0]["file"])
     cv_hyst = cv(hyst["runs"][0]["file"])
-    assert cv_hyst > cv_poly, (cv_hyst, cv_poly)
+    assert cv_hyst > 1.5 * cv_poly, (cv_hyst, cv_poly)
 
 
 @pytest.mark.slow
