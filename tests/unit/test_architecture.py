@@ -104,9 +104,7 @@ def test_io_does_not_import_particles(graph):
 
 
 def test_modules_do_one_job():
-    # bridge/tables.py is split by the performance work (its own issue)
-    big = {str(p.relative_to(SRC)): n for p in SRC.rglob("*.py")
-           if (n := len(p.read_text().splitlines())) > 1000 and p.name != "tables.py"}
+    big = {str(p.relative_to(SRC)): n for p in SRC.rglob("*.py") if (n := len(p.read_text().splitlines())) > 1000}
     assert not big, big
 
 
