@@ -308,6 +308,26 @@ def test_cache_roundtrip(tmp_path, monkeypatch):
         T.get_table("no-such-preset", solver=FAKE)
 
 
+def test_a_build_is_announced_in_one_line_with_its_cache_path(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PENDULAR_CACHE_DIR", str(tmp_path))
+    spec = T.TableSpec(nx=8, nq=5, ntheta=5, n_check=50)
+    path = T.cache_path(spec, FAKE.version)
+    lines = []
+    T.get_table(spec, progress=False, solver=FAKE, log=lines.append)
+    assert lines == [f"pendular: building the bridge table once (about 2 min); it will be cached at {path}"]
+    T.get_table(spec, progress=True, solver=FAKE, log=lines.append)   # cached: loaded, nothing said
+    assert len(lines) == 1
+    capsys.readouterr()
+    # without a log: the same line on stderr when progress is shown, nothing otherwise
+    T.get_table(spec, progress=False, solver=FAKE, rebuild=True)
+    assert capsys.readouterr().err == ""
+    T.get_table(spec, progress=True, solver=FAKE, rebuild=True)
+    assert capsys.readouterr().err.splitlines()[0] == lines[0]
+    # the estimate grows with the grid: the presets' measured build times, 97 s and 243 s, rounded up
+    assert [T.build_minutes(T.PRESETS[k]) for k in ("default", "fine")] == [2, 5]
+    assert T.build_minutes(T.TableSpec(nx=400, nq=200, ntheta=400)) > 20
+
+
 def test_table_info(tab):
     info = T.table_info(tab)
     assert info["grid"] == {"nx": SPEC.nx, "nq": SPEC.nq, "ntheta": SPEC.ntheta,

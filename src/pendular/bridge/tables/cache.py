@@ -6,7 +6,9 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+import math
 import os
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -219,6 +221,24 @@ def _warn(msg: str) -> None:
     warnings.warn(msg, TableCacheWarning, stacklevel=3)
 
 
+# Wall time of a build, t = _BUILD_FIXED_S + _BUILD_NODE_S (nx nq ntheta + _FOLD_COST n_S*), from the
+# build_time_s of the default and fine tables (2 cores; the compilation of the build kernels included)
+_BUILD_FIXED_S = 85.0
+_BUILD_NODE_S = 3.7e-5
+_FOLD_COST = 5.0  # one S* node (a fold by continuation, or a full solve) in sliding solves
+
+
+def build_minutes(spec: TableSpec) -> int:
+    """Rough wall time of building ``spec`` [min, rounded up]: for the notice before a build."""
+    n_fold = math.prod(a.size for a in _sstar_axes(spec))
+    t = _BUILD_FIXED_S + _BUILD_NODE_S * (spec.nx * spec.nq * spec.ntheta + _FOLD_COST * n_fold)
+    return max(1, math.ceil(t / 60.0))
+
+
+def _stderr_line(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
 def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
               solver: SolverFns | None = None, rebuild: bool = False, log=None) -> BridgeTable:
     """Load the cached table for ``spec`` (a TableSpec or preset name; default "default") or build and cache it.
@@ -229,7 +249,9 @@ def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
     cache file, so the work is done once and the others load its result. A cache
     that cannot be written (full disk, read-only folder) is reported and the
     built table is returned uncached. Reports go to ``log(msg)`` if given, else
-    they are :class:`TableCacheWarning` warnings.
+    they are :class:`TableCacheWarning` warnings. Before a build one line says so,
+    how long it takes and where the table will be cached: to ``log`` if given, else
+    to stderr if ``progress`` (with the progress bar), else nowhere.
     """
     from pendular.bridge import tables as pkg
     from pendular.errors import OutputError
@@ -257,6 +279,10 @@ def get_table(spec: TableSpec | str | None = None, *, progress: bool = True,
             if problem:
                 say(f"{problem}; rebuilding it")
         _remove_stale_tmp(path.parent)
+        note = log if log is not None else (_stderr_line if progress else None)
+        if note is not None:
+            note(f"pendular: building the bridge table once (about {build_minutes(spec)} min); "
+                 f"it will be cached at {path}")
         tab = pkg.build_table(spec, progress=progress, solver=solver)
         try:
             save_table(tab, path, spec, solver.version)
