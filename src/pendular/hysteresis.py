@@ -121,7 +121,10 @@ def trial_state_np(tab, V, S, xi, beta_old, theta_r, theta_a):
     Independent of the kernel's bracketing and Newton: it inverts
     beta(V, S, theta) = beta_old with :func:`pendular.bridge.tables.pinned_lookup_np`
     (plain bisection) and slides where the root leaves [theta_r, theta_a].
-    Returns arrays (mode, beta, theta, P, status).
+    Returns arrays (mode, beta, theta, P, status). Pure NumPy (the NumPy backend's
+    trial) except in the table's exact band near the branch crossing theta_c(V)
+    (S > 0, theta above ~60 deg): there the twins call the exact solver, as the
+    kernels do (:mod:`pendular.bridge.tables.numpy_twins`).
     """
     V, S, xi, beta_old = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
                                                for a in (V, S, xi, beta_old)))

@@ -6,6 +6,13 @@ method that can fail returns ``(first failing bridge or -1, code)`` with a code
 below; the numba and NumPy backends return the same codes for the same inputs.
 ``fast`` is the value of :meth:`Backend.fast_path` for this run (None: the
 general path), handed back unchanged.
+
+Optional, outside the runtime check: a backend whose ``fast_path`` can return
+something other than None also has ``project_sliding(fast, V, beta, theta, mode, P)``
+(advancing and receding bridges moved onto the fast path's sliding branch, in
+place; :meth:`pendular.transport.integrators.TransportProblem.adopt` calls it
+only when ``fast`` is not None). The NumPy backend has no fast path
+(``fast_path`` returns None) and so no ``project_sliding``.
 """
 
 from __future__ import annotations

@@ -111,7 +111,9 @@ def test_numpy_and_numba_kernels_agree(tab, which, packing):
     for key in ("P", "Sig", "Dc", "V2", "b2", "t2", "P2"):
         np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-14, err_msg=key)
     assert np.array_equal(a["m2"], b["m2"])
-    assert a["k"][0] == pytest.approx(b["k"][0], rel=1e-12)
+    # the NumPy trial is an independent inversion (bisection, not the kernels' Newton): P agrees to
+    # ~1e-14 here, and the stiffness, a difference quotient with step 1e-6 V, to that over 1e-6
+    assert a["k"][0] == pytest.approx(b["k"][0], rel=1e-8)
     assert a["e"] == pytest.approx(b["e"], rel=1e-12)
     assert a["nb"] == b["nb"] == 0
     # the trial moved some bridges off the pinned branch: all three modes are exercised
@@ -158,6 +160,22 @@ def test_failures_are_reported_with_the_bridge_index(tab):
         assert be.trial_pressures(tab, net, V3, D * 0, 1.0, beta, theta, TR, TA, P)[0] == 9
 
 
+def test_the_first_failing_bridge_is_reported_whatever_its_failure(tab):
+    """Failures are checked per bridge (non-finite volume, volume <= 0, table, non-finite P), the first bridge wins."""
+    net = cubic_lattice(3)
+    V, beta, theta = _state(tab, net)
+    V[4] = 10.0                    # above the table's V_max: FAIL_TABLE at bridge 4
+    D = np.zeros_like(V)
+    D[11] = np.inf                 # and a non-finite volume after it
+    D[15] = -2 * V[15]
+    for be in (get_backend("numpy"), get_backend("numba")):
+        P = np.zeros_like(V)
+        assert be.trial_pressures(tab, net, V, D, 1.0, beta, theta, TR, TA, P) == (4, 2), be.name
+        D2 = D.copy()
+        D2[2] = np.inf
+        assert be.trial_pressures(tab, net, V, D2, 1.0, beta, theta, TR, TA, P) == (2, 3), be.name
+
+
 def test_unknown_backend():
     with pytest.raises(ConfigError, match="backend"):
         get_backend("cuda-someday")
@@ -198,3 +216,101 @@ def test_bracketed_trial_equals_the_reference_return_mapping():
     assert set(np.unique(o[:, 0]).tolist()) == {-1.0, 0.0, 1.0}
     np.testing.assert_array_equal(o[:, 0], o[:, 5])
     np.testing.assert_allclose(o[:, 1:4], o[:, 6:9], rtol=1e-11, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def real_tab():
+    from pendular.bridge.tables import get_table
+
+    return get_table(progress=False)
+
+
+def _separated(which, packing, real_tab, seed):
+    """An explicit network of the topology ``which`` with gaps 0 < S < S*/2 and 0.7 <= xi <= 1, and a state on it.
+
+    Contact angles up to 40 deg, volumes 1e-5 .. 0.05: outside the table's exact band,
+    so both backends interpolate (the band is compared in tests/unit/bridge)."""
+    from pendular.bridge.tables import rupture_lookup_np, sliding_lookup_np
+    from pendular.network import make_network
+
+    base = cubic_lattice(3) if which == "lattice" else packing
+    n = base.n_bridges
+    rng = np.random.default_rng(seed)
+    xi = rng.uniform(0.7, 1.0, n)
+    V = np.exp(rng.uniform(np.log(1e-5), np.log(0.05), n))
+    theta = rng.uniform(TR, TA, n)
+    sstar, st = rupture_lookup_np(real_tab, V / xi ** 3, theta)   # unit spheres: S* scales with xi
+    assert np.all(st == 0)
+    S = xi * sstar * rng.uniform(0.02, 0.5, n)
+    S[::7] = 0.0                                                   # some touching bridges too
+    net = make_network(base.bead_a, base.bead_b, base.n_beads, S=S, xi=xi, conductance=base.conductance)
+    _, beta, st = sliding_lookup_np(real_tab, V / xi ** 3, S / xi, theta)
+    assert np.all(st == 0)
+    return net, V, beta, theta, rng
+
+
+@pytest.mark.parametrize("which", NETS)
+def test_numpy_and_numba_agree_on_separated_unequal_bridges(real_tab, which, packing):
+    """Real table, S > 0 and xi != 1: the pure NumPy trial (bisection on the NumPy twins) against the kernels.
+
+    Tolerances are the twins' accuracy: the kernels' Newton stops within 1e-13 rad, the
+    twin's bisection at round-off, so pinned theta and P agree to ~1e-13 (measured: at
+    most 1.2e-13 in P, 1e-13 rad, over three seeds each); the stiffness is a difference
+    quotient with step 1e-6 V, so its agreement is that over 1e-6 (measured 1e-9)."""
+    net, V, beta, theta, rng = _separated(which, packing, real_tab, seed=21)
+    n = net.n_bridges
+    D = V * rng.uniform(-0.3, 0.3, n)
+    out = {}
+    for be in (get_backend("numpy"), get_backend("numba")):
+        P = np.zeros(n)
+        r1 = be.trial_pressures(real_tab, net, V, D, 1.0, beta, theta, TR, TA, P)
+        P0 = np.zeros(n)
+        r0 = be.trial_pressures(real_tab, net, V, D, 0.0, beta, theta, TR, TA, P0)
+        k = be.stiffness(0, real_tab, net, V, beta, theta, TR, TA, P0, 1e-6)
+        V2, b2, t2, m2, P2 = V.copy(), beta.copy(), theta.copy(), np.zeros(n, np.int8), np.zeros(n)
+        nb = be.commit(real_tab, net, V2, D, 1.0, b2, t2, m2, TR, TA, P2)
+        out[be.name] = dict(r1=r1, r0=r0, P=P, P0=P0, k=k, V2=V2, b2=b2, t2=t2, m2=m2, P2=P2, nb=nb)
+    a, b = out["numpy"], out["numba"]
+    assert a["r1"] == b["r1"] == (-1, 0) and a["r0"] == b["r0"] == (-1, 0)
+    assert a["nb"] == b["nb"] == 0
+    assert np.array_equal(a["m2"], b["m2"])
+    assert set(np.unique(b["m2"]).tolist()) == {-1, 0, 1}
+    np.testing.assert_array_equal(a["V2"], b["V2"])
+    for key in ("P", "P0", "P2", "b2"):
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=0, err_msg=key)
+    np.testing.assert_allclose(a["t2"], b["t2"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a["P2"], a["P"])   # commit gives the trial's pressures
+    assert a["k"][1:] == b["k"][1:] == (-1, 0)
+    assert a["k"][0] == pytest.approx(b["k"][0], rel=1e-8)
+
+
+def test_numpy_backend_calls_no_numba_kernel():
+    """A trial, commit and stiffness on the NumPy backend (S = 0, synthetic table) compile or load no numba kernel."""
+    import subprocess
+    import sys
+
+    code = """
+import sys, math
+import numpy as np
+from pendular.backends import get_backend
+from pendular.backends.testing import synthetic_beta, synthetic_table
+from pendular.network import cubic_lattice
+net = cubic_lattice(3)
+tab = synthetic_table()
+rng = np.random.default_rng(2)
+V = rng.exponential(0.02, net.n_bridges) + 1e-6
+theta = rng.uniform(0.1, 0.5, net.n_bridges)
+beta = synthetic_beta(V, theta)
+be = get_backend("numpy")
+P = np.zeros_like(V)
+assert be.trial_pressures(tab, net, V, V, 0.1, beta, theta, 0.1, 0.5, P) == (-1, 0)
+assert be.stiffness(0, tab, net, V, beta, theta, 0.1, 0.5, P, 1e-6)[1] == -1
+assert be.commit(tab, net, V, V, 0.1, beta, theta, np.zeros(V.size, np.int8), 0.1, 0.5, P) == 0
+from numba.core.registry import CPUDispatcher
+used = [f"{m}.{k}" for m, mod in list(sys.modules.items()) if m.startswith("pendular")
+        for k, v in vars(mod).items() if isinstance(v, CPUDispatcher) and v.signatures]
+print(used)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
