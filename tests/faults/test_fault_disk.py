@@ -164,5 +164,7 @@ def test_table_cache_on_full_disk_warns_and_returns_the_table(tiny_fs, monkeypat
     tab = T.get_table(tiny_spec(), progress=False, solver=fake_solver(), log=msgs.append)
     np.testing.assert_array_equal(tab.p, tiny_table().p)
     assert len(fake_build) == 1
-    assert len(msgs) == 1 and msgs[0].startswith("table not cached: no space left writing"), msgs
+    # the notice before the build, then one line: not cached
+    assert len(msgs) == 2 and msgs[0].startswith("pendular: building the bridge table once"), msgs
+    assert msgs[1].startswith("table not cached: no space left writing"), msgs
     assert os.listdir(fs.path / "tables") == []              # no temp file, no lock file left

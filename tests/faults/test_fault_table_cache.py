@@ -143,7 +143,9 @@ def test_log_callback_gets_the_line_instead_of_a_warning(cache, fake_build):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         get(log=lines.append)
-    assert len(lines) == 1 and "is empty; rebuilding it" in lines[0]
+    # the problem, then the notice of the build that replaces the file
+    assert len(lines) == 2 and "is empty; rebuilding it" in lines[0], lines
+    assert lines[1] == f"pendular: building the bridge table once (about 2 min); it will be cached at {cache}"
 
 
 def test_load_table_raises_one_line_domain_error(cache, fake_build):
