@@ -233,8 +233,13 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
         s, _, b = _values_np(tab, xg, Sg, th)
         # a ruptured point counts as "root above" where S* grows with theta, "root below"
         # where it falls (above the branch crossing); the slope by a central difference
+        # (only at the ruptured points: two S* evaluations per point would double the cost)
         h = 1e-7
-        up = _sstar_np(tab, xg, np.minimum(th + h, tab.t_max)) >= _sstar_np(tab, xg, np.maximum(th - h, tab.t0))
+        r = s == STATUS_RUPTURED
+        up = np.zeros(xg.shape, dtype=bool)
+        if r.any():
+            xr, tr = xg[r], th[r]
+            up[r] = _sstar_np(tab, xr, np.minimum(tr + h, tab.t_max)) >= _sstar_np(tab, xr, np.maximum(tr - h, tab.t0))
         return s, np.where(s == STATUS_OK, b - target, np.where(up, np.inf, -np.inf))
 
     lo = np.full(xg.shape, tab.t0)
