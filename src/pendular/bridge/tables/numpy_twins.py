@@ -76,8 +76,11 @@ def _status_np(tab, V, S, theta):
     return st, x
 
 
-def _values_np(tab, x, S, theta):
-    """NumPy twin of the table evaluation: (status, p_hat, c_hat) for valid-input arrays."""
+def _values_np(tab, x, S, theta, with_p=True):
+    """NumPy twin of the table evaluation: (status, p_hat, c_hat) for valid-input arrays.
+
+    ``with_p=False``: c_hat only (p_hat left 0), for the steps of the pinned bisection.
+    """
     st = np.zeros(x.shape, dtype=np.int64)
     p = np.zeros(x.shape)
     b = np.zeros(x.shape)
@@ -91,19 +94,21 @@ def _values_np(tab, x, S, theta):
         it, ut = stencil_np(tmap_np(tab, tz), tab.t0, tab.ht, nt)
         wx, dwx = weights_np(ux), dweights_np(ux) / tab.hx
         wt = weights_np(ut)
-        pz = _gather2(tab.p0, ix, wx, it, wt)
         bz = _gather2(tab.b0, ix, wx, it, wt)
-        pzx = _gather2(tab.p0, ix, dwx, it, wt)
         bzx = _gather2(tab.b0, ix, dwx, it, wt)
         below = xz < tab.x0
         e = np.exp(0.25 * (xz - tab.x0))
-        p_inf = -np.cos(tz) * _P_INF
-        d = pz - p_inf
-        cont = p_inf + (2 * d - 4 * pzx) * e + (4 * pzx - d) * e * e
-        pz[below] = cont[below]
+        if with_p:
+            pz = _gather2(tab.p0, ix, wx, it, wt)
+            pzx = _gather2(tab.p0, ix, dwx, it, wt)
+            p_inf = -np.cos(tz) * _P_INF
+            d = pz - p_inf
+            cont = p_inf + (2 * d - 4 * pzx) * e + (4 * pzx - d) * e * e
+            pz[below] = cont[below]
+            p[zero] = pz
         cont = bz + 4 * bzx * (e - 1)
         bz[below] = cont[below]
-        p[zero], b[zero] = pz, bz
+        b[zero] = bz
     nz = ~zero
     if nz.any():
         xs, ss, ts = x[nz], S[nz], theta[nz]
@@ -118,10 +123,10 @@ def _values_np(tab, x, S, theta):
         q = 1.0 - np.sqrt(np.where(ok, 1.0 - r, 0.0))
         iq, uq = stencil_np(q, 0.0, tab.hq, nq)
         wq = weights_np(uq)
-        pn = tensor_sum3_np(tab.p, ix, wx, iq, wq, it, wt)
+        if with_p:
+            p[nz] = np.where(ok, tensor_sum3_np(tab.p, ix, wx, iq, wq, it, wt), 0.0)
         bn = tensor_sum3_np(tab.b, ix, wx, iq, wq, it, wt)
-        stn = np.where(ok, STATUS_OK, STATUS_RUPTURED)
-        p[nz], b[nz], st[nz] = np.where(ok, pn, 0.0), np.where(ok, bn, 0.0), stn
+        b[nz], st[nz] = np.where(ok, bn, 0.0), np.where(ok, STATUS_OK, STATUS_RUPTURED)
     return st, p, b
 
 
@@ -230,7 +235,7 @@ def pinned_lookup_np(tab, V, S, beta, nbisect=64):
     target = (beta[good] / beta_ref(V[good], Sg) - 1) / V[good] ** 0.25
 
     def g(th):
-        s, _, b = _values_np(tab, xg, Sg, th)
+        s, _, b = _values_np(tab, xg, Sg, th, with_p=False)
         # a ruptured point counts as "root above" where S* grows with theta, "root below"
         # where it falls (above the branch crossing); the slope by a central difference
         # (only at the ruptured points: two S* evaluations per point would double the cost)
