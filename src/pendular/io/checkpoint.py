@@ -225,7 +225,9 @@ def _num(x: Any) -> str:
 
 
 _STATE_FLOAT = ("V", "beta", "theta", "P")
-_STATE_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials")
+_STATE_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials", "rho_age")
+#: the step controller's memory (optional: a payload without them starts the controller afresh)
+_STATE_CONTROLLER = ("rho", "err_old", "h_old")
 _THETA_SLACK = 1e-9   # rad: round-off allowed at the hysteresis bounds
 
 
@@ -241,7 +243,8 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
     (int8) as 1-d arrays of one length (``n_bridges`` if given), all finite,
     V > 0, 0 < beta <= pi/2, 0 <= theta < pi/2 and within [theta_r, theta_a]
     where given (angles in rad), mode in {-1, 0, 1}; t and h finite numbers,
-    0 <= t (< t_end where given), h >= 0; counters non-negative integers; where
+    0 <= t (< t_end where given), h >= 0; counters non-negative integers; the step
+    controller's rho, err_old, h_old finite and >= 0 and rho_interval >= 1 where present; where
     present, a finite positive t_end and atol (or None), a strictly increasing
     finite grid, string integrator/model. With ``table``: P agrees with the
     table's sliding pressure at (V, S, theta) within 1e-3 relative (Derjaguin
@@ -332,6 +335,13 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
             c = st[key]
             if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0:
                 raise bad(f"state/{key}", f"= {_short(c)} is not a non-negative integer")
+    for key in _STATE_CONTROLLER:
+        if key in st and number(f"state/{key}", st[key]) < 0.0:
+            raise bad(f"state/{key}", f"= {_short(st[key])} is outside the allowed range [0, inf)")
+    if "rho_interval" in st:
+        c = st["rho_interval"]
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1:
+            raise bad("state/rho_interval", f"= {_short(c)} is not an integer >= 1")
     if "t_end" in data:
         te = number("t_end", data["t_end"])
         if te <= 0.0:

@@ -30,8 +30,10 @@ from pendular.simulation.recorder import Recorder
 
 __all__ = ["Simulation", "RunFailed", "CheckpointWarning", "CHECKPOINT_FORMAT"]
 
-#: Format tag of the engine's checkpoint payload.
-CHECKPOINT_FORMAT = "pendular-simulation-2"
+#: Format tag of the engine's checkpoint payload. 3: the state carries the RKC step controller's
+#: memory (rho, rho_age, rho_interval, err_old, h_old), without which a continued run would not
+#: take the uninterrupted run's steps.
+CHECKPOINT_FORMAT = "pendular-simulation-3"
 
 Observer = Callable[[float, Any], None]
 

@@ -327,13 +327,29 @@ class RKC2:
     (s = 1 + floor(sqrt(1 + 1.54 h rho)) as in the authors' code), so the cost
     per unit time grows like sqrt(rho) instead of rho for forward Euler. The
     step is controlled by the scheme's embedded error estimate in the RMS norm
-    with weights atol + rtol |V_i| (accept at err <= 1, h_new = h min(10,
-    max(0.1, 0.8 err^-1/3))). Steps that would make a volume <= 0 in any stage
-    are rejected and halved. Memory: 3 float64 work arrays (two stage
-    increments and F0) besides the state.
+    with weights atol + rtol |V_i|: accepted at err <= 1, the next step is
+    h min(10, max(0.1, 0.8 (h / h_old) err_old^1/3 / err^2/3)) from this and the
+    previous step's error (the authors' rkc.f controller; 0.8 err^-1/3 on the first
+    step), a rejected one is retried at h max(0.1, 0.8 err^-1/3). Steps that would
+    make a volume <= 0 in any stage are rejected and halved. A step is stretched
+    by up to ``STRETCH`` to land on the next output time instead of leaving a
+    short remainder. Per accepted step: s - 1 fused stage + trial passes, one trial
+    (stage 1), one flux for the error estimate, which is also the next step's F0
+    (first same as last: the commit's pressures are the trial's at the same
+    volumes, bit for bit), the commit, and a stiffness bound only every
+    ``rho_interval`` steps (``TransportParams.rho_every``; afresh after a
+    rejection). Memory: 3 float64 work arrays (two stage increments and F0)
+    besides the state.
     """
 
     order = 2
+
+    #: a step may be stretched by up to this factor to land on the next output time
+    #: (measured on set-up B, L = 30 to t = 1: 1.2 took 161 steps and 1581 fluxes, no
+    #: rejection; 1.0 175 steps, 1656 fluxes; 1.4 157 steps but 6 rejections)
+    STRETCH = 1.2
+    #: successive bounds within [RHO_STEADY, 1.05] of each other let the next be kept longer
+    RHO_STEADY = 0.9
 
     def __init__(self, problem: TransportProblem):
         n = problem.net.n_bridges
@@ -342,6 +358,7 @@ class RKC2:
         self.Da = np.zeros(n)
         self.Db = np.zeros(n)
         self._coef = {}
+        self._f0_ok = False     # F0 holds F(V) of the committed state (first same as last)
 
     def _coefficients(self, s):
         c = self._coef.get(s)
@@ -383,13 +400,26 @@ class RKC2:
         self._Ds = Dprev
         return err, -1, 0
 
+    def _fresh_bound(self, st, rejected=False):
+        """A new stiffness bound at the committed state; adapts how long the next one is kept."""
+        rho = self.pb.spectral_bound(st)
+        old = st.rho
+        steady = old > 0.0 and self.RHO_STEADY * old <= rho <= 1.05 * old and not rejected
+        st.rho_interval = min(2 * st.rho_interval, int(self.pb.params.rho_every)) if steady else 1
+        st.rho, st.rho_age = rho, 0
+        return rho
+
     def step(self, st, t_stop):
         pb = self.pb
         p = pb.params
-        pb.flux(st, st.P, self.F0)
-        rho = pb.spectral_bound(st)
+        if not self._f0_ok:
+            pb.flux(st, st.P, self.F0)
+            self._f0_ok = True
+        fresh = st.rho <= 0.0 or st.rho_age >= st.rho_interval
+        rho = self._fresh_bound(st) if fresh else st.rho
         h_prop = min(st.h if st.h > 0 else (1.0 / rho if rho > 0 else t_stop - st.t), p.h_max)
-        h = min(h_prop, t_stop - st.t)
+        left = t_stop - st.t
+        h = left if left <= self.STRETCH * h_prop else h_prop
         by_stop = h < h_prop      # shortened only to land on t_stop
         last_bad, last_code, last_err = -1, 0, math.nan   # why the last attempt was rejected (diagnostics)
         while True:
@@ -406,26 +436,38 @@ class RKC2:
                 by_stop = False
             err, bad, code = self._attempt(st, h, s)
             last_bad, last_code, last_err = (bad, code, math.nan) if err is None else (-1, 0, err)
+            if err is not None and err <= 1.0:
+                break
             if err is None:
                 pb.check_event(st, bad, code)
                 if code == FAIL_NONFINITE:
                     pb.restore_pressures(st)
                     pb.fail(st, bad, code)
-                st.n_rejected += 1
                 h *= 0.5
-                by_stop = False
-                continue
-            fac = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
-            fac = min(10.0, max(0.1, fac))
-            if err <= 1.0:
-                break
+            else:
+                h *= min(1.0, max(0.1, 0.8 * err ** (-1.0 / 3.0)))
             st.n_rejected += 1
-            h *= fac
             by_stop = False
+            if not fresh:   # a bound of this state (st.P holds a stage's pressures: restore them first)
+                pb.restore_pressures(st)
+                rho = self._fresh_bound(st, rejected=True)
+                fresh = True
+        if st.err_old > 0.0 and st.h_old > 0.0:
+            fac = 0.8 * (h / st.h_old) * st.err_old ** (1.0 / 3.0) / max(err, 1e-300) ** (2.0 / 3.0)
+        else:
+            fac = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
+        fac = min(10.0, max(0.1, fac))
         pb.commit(st, self._Ds, 1.0)
+        # first same as last: F(Y_s), from the trial pressures at the accepted volumes, is F of the
+        # committed state (the commit's return mapping gives the same pressures, bit for bit)
+        Fs = self.Da if self._Ds is self.Db else self.Db
+        self.F0, self.Da, self.Db = Fs, self.F0, self._Ds
         st.t = _advance_time(st, h, t_stop)
         # A step shortened only to land on t_stop keeps the previous proposal.
         st.h = h_prop if by_stop and fac >= 1.0 else h * fac
+        if not by_stop:
+            st.err_old, st.h_old = max(err, 1e-10), h
         st.n_steps += 1
+        st.rho_age += 1
         st.extra["stages"] = s
         st.extra["rho"] = rho

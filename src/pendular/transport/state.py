@@ -40,6 +40,13 @@ class TransportParams:
     cfl : forward-Euler step as a fraction of the stability limit 2/rho (rho = spectral bound).
     fd_rel : relative volume step of the one-sided differences that bound dP/dV.
     s_max : most stages per step of a stabilised scheme.
+    rho_every : most accepted steps over which RKC keeps one stiffness bound (1 = a fresh bound
+        every step). The interval starts at 1 and doubles up to rho_every while successive
+        bounds agree (within -10 %/+5 % over the interval); a bound that moved more, or a
+        rejected step (which evaluates it afresh at the committed state), sets it back to 1.
+        So a stale bound that has become too small costs at most one rejection, not an
+        unstable step (the error estimate sees the undamped modes). Sommeijer, Shampine &
+        Verwer's code re-estimates every 25 steps.
     h_max : largest step [T0] (default unlimited; fixed-step convergence studies set it).
     rho_safety : factor on the stiffness bound rho (>= 1). The bound holds for the Jacobian at
         the committed state; within a step |dP/dV| of a draining bridge grows (~V^-3/2), and
@@ -56,6 +63,7 @@ class TransportParams:
     cfl: float = 0.9
     fd_rel: float = 1e-6
     s_max: int = 1000
+    rho_every: int = 25
     h_max: float = float("inf")
     rho_safety: float = 1.2
 
@@ -70,6 +78,8 @@ class TransportParams:
         check_range("fd_rel", self.fd_rel, 1e-12, 1e-2)
         if int(self.s_max) != self.s_max or self.s_max < 2:
             raise ConfigError(f"s_max = {self.s_max!r} is outside the allowed range [2, inf) (integer)")
+        if isinstance(self.rho_every, bool) or int(self.rho_every) != self.rho_every or self.rho_every < 1:
+            raise ConfigError(f"rho_every = {self.rho_every!r} is outside the allowed range [1, inf) (integer)")
         check_range("h_max", self.h_max, 0.0, np.inf, lo_open=True, unit="T0")
         check_range("rho_safety", self.rho_safety, 1.0, 10.0)
 
@@ -81,7 +91,9 @@ class TransportState:
     Arrays (n,): V [R0^3] float64, beta [rad] float64, theta [rad] float64,
     mode int8 (+1 advancing, 0 pinned, -1 receding), P [gamma/R0] float64 (the
     pressure of the committed state). Scalars: t [T0], h (next proposed step,
-    0 = let the integrator choose), counters.
+    0 = let the integrator choose), counters, and the step controller's memory:
+    rho (the stiffness bound in use, 0 = none yet), rho_age (accepted steps since it was
+    evaluated), rho_interval (steps it is kept for now), err_old and h_old (error and length of the last accepted step, 0 = none).
     """
 
     V: np.ndarray
@@ -95,6 +107,11 @@ class TransportState:
     n_rejected: int = 0
     n_rhs: int = 0
     n_trials: int = 0
+    rho: float = 0.0
+    rho_age: int = 0
+    rho_interval: int = 1
+    err_old: float = 0.0
+    h_old: float = 0.0
     extra: dict = field(default_factory=dict)
 
     @property
@@ -108,14 +125,16 @@ class TransportState:
     def copy(self) -> "TransportState":
         return TransportState(self.V.copy(), self.beta.copy(), self.theta.copy(), self.mode.copy(),
                               self.P.copy(), self.t, self.h, self.n_steps, self.n_rejected,
-                              self.n_rhs, self.n_trials, dict(self.extra))
+                              self.n_rhs, self.n_trials, self.rho, self.rho_age, self.rho_interval, self.err_old,
+                              self.h_old, dict(self.extra))
 
     def to_dict(self) -> dict:
         """Everything needed for a bit-for-bit restart (arrays are copies)."""
         return {"V": self.V.copy(), "beta": self.beta.copy(), "theta": self.theta.copy(),
                 "mode": self.mode.copy(), "P": self.P.copy(), "t": float(self.t), "h": float(self.h),
                 "n_steps": int(self.n_steps), "n_rejected": int(self.n_rejected),
-                "n_rhs": int(self.n_rhs), "n_trials": int(self.n_trials)}
+                "n_rhs": int(self.n_rhs), "n_trials": int(self.n_trials), "rho": float(self.rho),
+                "rho_age": int(self.rho_age), "rho_interval": int(self.rho_interval), "err_old": float(self.err_old), "h_old": float(self.h_old)}
 
     @classmethod
     def from_dict(cls, d: dict) -> "TransportState":
@@ -132,7 +151,8 @@ class TransportState:
                 raise ConfigError(f"checkpoint field {name} has shape {a.shape}, V has {V.shape}")
         return cls(V.copy(), arrs[0].copy(), arrs[1].copy(), mode.copy(), P.copy(), float(d["t"]),
                    float(d["h"]), int(d.get("n_steps", 0)), int(d.get("n_rejected", 0)),
-                   int(d.get("n_rhs", 0)), int(d.get("n_trials", 0)))
+                   int(d.get("n_rhs", 0)), int(d.get("n_trials", 0)), float(d.get("rho", 0.0)),
+                   int(d.get("rho_age", 0)), int(d.get("rho_interval", 1)), float(d.get("err_old", 0.0)), float(d.get("h_old", 0.0)))
 
 
 def initial_state(network, tab, params: TransportParams, *, mean_volume=None, seed=None,
