@@ -158,7 +158,9 @@ class Simulation:
         from pendular.transport import initial_state
 
         V_live = V0 if self.liquid.all_alive else V0[self.liquid.ids]
-        self.state = (initial_state(self._net, table, self.params, volumes=V_live, backend=backend)
+        # on a uniform network V0 is not kept (below): the state may take the drawn array itself
+        self.state = (initial_state(self._net, table, self.params, volumes=V_live, backend=backend,
+                                    copy=not (self._uniform and V_live is V0))
                       if _state is None else _state)
         # volumes at t = 0 (after the rupture of bridges beyond their gap), per original bridge; on a
         # uniform network nobody ruptures and state.V holds them until the first step (no copy kept)
@@ -226,10 +228,13 @@ class Simulation:
     def _initial_volumes(self, volumes) -> np.ndarray:
         n = self.network.n_bridges
         vmax = math.exp(self.table.x_max)
+        xi = np.asarray(self.network.xi, dtype=np.float64)
+        # the largest volume per bridge; a number on a uniform network (no (n,) temporaries)
+        cap = vmax * float(xi[0]) ** 3 if xi.size == 1 else vmax * xi ** 3
         if volumes is None:
             volumes = ExponentialVolumes()
         if isinstance(volumes, ExponentialVolumes):
-            V, self.n_redrawn = volumes.draw(n, vmax * self.xi ** 3)
+            V, self.n_redrawn = volumes.draw(n, cap)
             self.volume_source = "exponential"
             self.attrs.setdefault("seed", int(volumes.seed))
             self.attrs.setdefault("mean_volume_drawn", float(volumes.mean))
@@ -237,7 +242,7 @@ class Simulation:
         V = np.array(volumes, dtype=np.float64).ravel()
         if V.size != n:
             raise DomainError(f"volumes has {V.size} entries; the network has {n} bridges")
-        bad = ~(np.isfinite(V) & (V > 0)) | (V / self.xi ** 3 > vmax)
+        bad = ~((V > 0) & (V <= cap))     # NaN fails both comparisons
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise DomainError(f"volumes[{i}] = {V[i]!r} R0^3 is outside the allowed range "

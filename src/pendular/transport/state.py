@@ -156,12 +156,13 @@ class TransportState:
 
 
 def initial_state(network, tab, params: TransportParams, *, mean_volume=None, seed=None,
-                  volumes=None, theta=None, backend="numba") -> TransportState:
+                  volumes=None, theta=None, backend="numba", copy=True) -> TransportState:
     """Initial bridges, all sliding at ``theta`` (default theta_a: advancing, as in the paper).
 
     Volumes are either drawn from the exponential pdf exp(-V/<V>)/<V> with
     ``mean_volume`` [R0^3] and an explicit ``seed`` (numpy PCG64 Generator), or
-    given as ``volumes`` (n,) [R0^3], all > 0. Tiny draws (the smallest of 2.4e7
+    given as ``volumes`` (n,) [R0^3], all > 0 (``copy=False``: a contiguous float64 array
+    is taken as the state's V itself, and the run changes it in place). Tiny draws (the smallest of 2.4e7
     is ~4e-8 <V>) are kept as they are: the tables continue below their V_min with
     the exact small-volume asymptotics, and the adaptive steps follow their
     stiffness (which decays like 1/t as they fill).
@@ -180,10 +181,10 @@ def initial_state(network, tab, params: TransportParams, *, mean_volume=None, se
             z = V <= 0.0
             V[z] = rng.exponential(float(mean_volume), int(z.sum()))
     else:
-        V = np.array(volumes, dtype=np.float64).ravel()
+        V = np.array(volumes, dtype=np.float64, copy=True if copy else None).ravel()
         if V.size != n:
             raise DomainError(f"volumes has {V.size} entries; the network has {n} bridges")
-        bad = ~(np.isfinite(V) & (V > 0))
+        bad = ~((V > 0) & (V < np.inf))   # NaN fails both comparisons
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise DomainError(f"volumes[{i}] = {V[i]!r} is outside the allowed range (0, inf) R0^3")
