@@ -366,24 +366,35 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
     return dict(data) if not isinstance(data, dict) else data
 
 
+#: bridges per block of the resume pressure check: its (block,) temporaries stay a few MB
+#: instead of ~60 B per bridge of a whole-state check (a resumed L = 200 lattice has 2.4e7)
+_CHECK_BLOCK = 1 << 18
+
+
 def _check_pressure(V, theta, P, table, S, xi, bad) -> None:
-    """P of every bridge against the table's sliding pressure at its (V, S, theta), 1e-3 relative."""
+    """P of every bridge against the table's sliding pressure at its (V, S, theta), 1e-3 relative.
+
+    Block by block; the bridge named is the worst of the first block with a disagreement.
+    """
     from pendular.bridge.tables import pscale, sliding_lookup_many
 
     n = V.shape[0]
-    xi = np.broadcast_to(np.asarray(xi, dtype=np.float64), (n,))
-    S = np.broadcast_to(np.asarray(S, dtype=np.float64), (n,))
-    V0, S0 = np.ascontiguousarray(V / xi ** 3), np.ascontiguousarray(S / xi)
-    P0, _, status = sliding_lookup_many(table, V0, S0, np.ascontiguousarray(theta))
-    off = status != 0
-    if off.any():
-        i = int(np.flatnonzero(off)[0])
-        raise bad(f"state/V[{i}]", f"= {_num(V[i])} with theta = {_num(theta[i])} rad has no bridge in the table "
-                                   f"(status {int(status[i])})")
-    Pt = P0 / xi
-    scale = np.maximum(np.abs(Pt), 1.0 / (xi * pscale(V0, S0)))
-    err = np.abs(P - Pt) / scale
-    if np.any(err > 1e-3):
-        i = int(np.argmax(err))
-        raise bad(f"state/P[{i}]", f"= {_num(P[i])} disagrees with the table's {_num(Pt[i])} at V = {_num(V[i])}, "
-                                   f"theta = {_num(theta[i])} rad (relative {err[i]:.2g} > 1e-3)")
+    xi_all = np.broadcast_to(np.asarray(xi, dtype=np.float64), (n,))
+    S_all = np.broadcast_to(np.asarray(S, dtype=np.float64), (n,))
+    for lo in range(0, n, _CHECK_BLOCK):
+        hi = min(n, lo + _CHECK_BLOCK)
+        x, Vb, Pb, tb = xi_all[lo:hi], V[lo:hi], P[lo:hi], theta[lo:hi]
+        V0, S0 = np.ascontiguousarray(Vb / x ** 3), np.ascontiguousarray(S_all[lo:hi] / x)
+        P0, _, status = sliding_lookup_many(table, V0, S0, np.ascontiguousarray(tb))
+        off = status != 0
+        if off.any():
+            k = int(np.flatnonzero(off)[0])
+            raise bad(f"state/V[{lo + k}]", f"= {_num(Vb[k])} with theta = {_num(tb[k])} rad has no bridge in the "
+                                            f"table (status {int(status[k])})")
+        Pt = P0 / x
+        scale = np.maximum(np.abs(Pt), 1.0 / (x * pscale(V0, S0)))
+        err = np.abs(Pb - Pt) / scale
+        if np.any(err > 1e-3):
+            k = int(np.argmax(err))
+            raise bad(f"state/P[{lo + k}]", f"= {_num(Pb[k])} disagrees with the table's {_num(Pt[k])} at V = "
+                                            f"{_num(Vb[k])}, theta = {_num(tb[k])} rad (relative {err[k]:.2g} > 1e-3)")

@@ -52,3 +52,21 @@ def test_given_volumes_are_copied_not_taken(tab):
     sim = Simulation(net, H, volumes=V, table=tab)
     sim.run(1e-3, progress=False)
     assert np.all(V == 0.01) and not np.shares_memory(V, sim.state.V)
+
+
+def test_resume_pressure_check_works_block_by_block(tab, monkeypatch):
+    """The check of a payload's pressures goes in blocks (bounded temporaries) and still names
+    the bridge, by its index in the whole state, wherever it lies."""
+    from pendular.errors import ConfigError
+    from pendular.io import checkpoint
+
+    sim = Simulation(cubic_lattice(3), H, volumes=ExponentialVolumes(0.02, 2), table=tab)
+    sim.run(1e-4, progress=False)
+    monkeypatch.setattr(checkpoint, "_CHECK_BLOCK", 7)
+    payload = sim.payload()
+    other = Simulation(cubic_lattice(3), H, volumes=ExponentialVolumes(0.02, 2), table=tab)
+    other.resume(payload)                       # every block agrees
+    payload["state"]["P"][50] *= 1.01
+    fresh = Simulation(cubic_lattice(3), H, volumes=ExponentialVolumes(0.02, 2), table=tab)
+    with pytest.raises(ConfigError, match=r"state/P\[50\]"):
+        fresh.resume(payload)
