@@ -21,7 +21,10 @@ the exact top eigenvalue of L; Gershgorin's 2 deg_i gives 20 C), and
 C <N_c> max_i |dP/dV|_i for the mean field (||I - 11^T/n|| = 1), both times
 ``TransportParams.rho_safety`` (1.2) for the change of dP/dV within a step. |dP/dV| is bounded by
 one-sided differences of the trial pressure on both sides of the committed
-volume, so the kink at a mode switch is covered.
+volume, so the kink at a mode switch is covered. RKC keeps a bound over up to
+``TransportParams.rho_every`` steps while successive bounds agree, and evaluates it
+afresh after any rejected step (:class:`RKC2`); forward Euler, whose step is 2/rho
+itself, evaluates it at every step.
 
 A scheme is a class with ``name``, ``order``, ``__init__(problem)`` and
 ``step(state, t_stop)`` (one accepted step, not beyond t_stop), registered
