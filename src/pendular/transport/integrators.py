@@ -322,6 +322,11 @@ def rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
     return b[1] * w1, mu, nu, mut, gt, (w0 + 1.0) * ddT[s] / dT[s]
 
 
+def _stages(h, rho):
+    """RKC2 stages for a step h at stiffness bound rho: the fewest with beta_s >= h rho."""
+    return max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
+
+
 @register("rkc", "RKC2: Sommeijer, Shampine & Verwer, J. Comput. Appl. Math. 88, 315 (1998)")
 class RKC2:
     """Second-order Runge-Kutta-Chebyshev with adaptive stage count and error control.
@@ -352,6 +357,8 @@ class RKC2:
     #: rejection; 1.0 175 steps, 1656 fluxes; 1.4 157 steps but 6 rejections)
     STRETCH = 1.2
     #: successive bounds within [RHO_STEADY, 1.05] of each other let the next be kept longer
+    #: (L = 30 to t = 1: 82 bounds for 161 steps; also keeping a falling bound while it gives
+    #: the same stage count took 44 bounds but 170 steps and 1657 fluxes, no gain)
     RHO_STEADY = 0.9
 
     def __init__(self, problem: TransportProblem):
@@ -431,7 +438,7 @@ class RKC2:
                 why = _underflow_reason(st, p, last_bad, last_code, last_err, rho, pb)
                 raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}: {why}",
                                        t=st.t, index=-1, reason=f"step size underflow: {why}")
-            s = max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
+            s = _stages(h, rho)
             if s > p.s_max:
                 s = int(p.s_max)
                 beta_s = self._coefficients(s)[5]
