@@ -429,7 +429,7 @@ class RKC2:
         rho = self._fresh_bound(st) if fresh else st.rho
         h_prop = min(st.h if st.h > 0 else (1.0 / rho if rho > 0 else t_stop - st.t), p.h_max)
         left = t_stop - st.t
-        h = left if left <= self.STRETCH * h_prop else h_prop
+        h = left if left <= min(self.STRETCH * h_prop, p.h_max) else h_prop   # h_max stays a hard limit
         by_stop = h < h_prop      # shortened only to land on t_stop
         last_bad, last_code, last_err = -1, 0, math.nan   # why the last attempt was rejected (diagnostics)
         while True:

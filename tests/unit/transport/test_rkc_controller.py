@@ -123,3 +123,12 @@ def test_controller_memory_travels_with_the_state(tab):
     old = {k: v for k, v in d.items() if k not in ("rho", "rho_age", "rho_interval", "err_old", "h_old")}
     fresh = type(st).from_dict(old)
     assert (fresh.rho, fresh.rho_age, fresh.rho_interval, fresh.err_old, fresh.h_old) == (0.0, 0, 1, 0.0, 0.0)
+
+
+def test_steps_never_exceed_h_max_even_to_land_on_an_output_time(tab):
+    net = cubic_lattice(3)
+    p = TransportParams(theta_r=TR, theta_a=TA, h_max=1e-4)
+    st = initial_state(net, tab, p, mean_volume=0.02, seed=2)
+    grid = np.arange(1, 11) * 1.1e-4          # each output 1.1 h_max after the last
+    simulate(net, st, p, table=tab, t_end=grid[-1], output_times=grid, progress=False)
+    assert st.n_steps >= 2 * (grid.size - 1)   # two steps per interval: 1.1 h_max was not taken
