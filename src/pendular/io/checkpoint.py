@@ -225,7 +225,9 @@ def _num(x: Any) -> str:
 
 
 _STATE_FLOAT = ("V", "beta", "theta", "P")
-_STATE_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials")
+_STATE_COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials", "rho_age")
+#: the step controller's memory (optional: a payload without them starts the controller afresh)
+_STATE_CONTROLLER = ("rho", "err_old", "h_old")
 _THETA_SLACK = 1e-9   # rad: round-off allowed at the hysteresis bounds
 
 
@@ -241,7 +243,8 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
     (int8) as 1-d arrays of one length (``n_bridges`` if given), all finite,
     V > 0, 0 < beta <= pi/2, 0 <= theta < pi/2 and within [theta_r, theta_a]
     where given (angles in rad), mode in {-1, 0, 1}; t and h finite numbers,
-    0 <= t (< t_end where given), h >= 0; counters non-negative integers; where
+    0 <= t (< t_end where given), h >= 0; counters non-negative integers; the step
+    controller's rho, err_old, h_old finite and >= 0 and rho_interval >= 1 where present; where
     present, a finite positive t_end and atol (or None), a strictly increasing
     finite grid, string integrator/model. With ``table``: P agrees with the
     table's sliding pressure at (V, S, theta) within 1e-3 relative (Derjaguin
@@ -332,6 +335,13 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
             c = st[key]
             if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0:
                 raise bad(f"state/{key}", f"= {_short(c)} is not a non-negative integer")
+    for key in _STATE_CONTROLLER:
+        if key in st and number(f"state/{key}", st[key]) < 0.0:
+            raise bad(f"state/{key}", f"= {_short(st[key])} is outside the allowed range [0, inf)")
+    if "rho_interval" in st:
+        c = st["rho_interval"]
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1:
+            raise bad("state/rho_interval", f"= {_short(c)} is not an integer >= 1")
     if "t_end" in data:
         te = number("t_end", data["t_end"])
         if te <= 0.0:
@@ -356,24 +366,35 @@ def validate_payload(data: Any, *, n_bridges: int | None = None, table: Any = No
     return dict(data) if not isinstance(data, dict) else data
 
 
+#: bridges per block of the resume pressure check: its (block,) temporaries stay a few MB
+#: instead of ~60 B per bridge of a whole-state check (a resumed L = 200 lattice has 2.4e7)
+_CHECK_BLOCK = 1 << 18
+
+
 def _check_pressure(V, theta, P, table, S, xi, bad) -> None:
-    """P of every bridge against the table's sliding pressure at its (V, S, theta), 1e-3 relative."""
+    """P of every bridge against the table's sliding pressure at its (V, S, theta), 1e-3 relative.
+
+    Block by block; the bridge named is the worst of the first block with a disagreement.
+    """
     from pendular.bridge.tables import pscale, sliding_lookup_many
 
     n = V.shape[0]
-    xi = np.broadcast_to(np.asarray(xi, dtype=np.float64), (n,))
-    S = np.broadcast_to(np.asarray(S, dtype=np.float64), (n,))
-    V0, S0 = np.ascontiguousarray(V / xi ** 3), np.ascontiguousarray(S / xi)
-    P0, _, status = sliding_lookup_many(table, V0, S0, np.ascontiguousarray(theta))
-    off = status != 0
-    if off.any():
-        i = int(np.flatnonzero(off)[0])
-        raise bad(f"state/V[{i}]", f"= {_num(V[i])} with theta = {_num(theta[i])} rad has no bridge in the table "
-                                   f"(status {int(status[i])})")
-    Pt = P0 / xi
-    scale = np.maximum(np.abs(Pt), 1.0 / (xi * pscale(V0, S0)))
-    err = np.abs(P - Pt) / scale
-    if np.any(err > 1e-3):
-        i = int(np.argmax(err))
-        raise bad(f"state/P[{i}]", f"= {_num(P[i])} disagrees with the table's {_num(Pt[i])} at V = {_num(V[i])}, "
-                                   f"theta = {_num(theta[i])} rad (relative {err[i]:.2g} > 1e-3)")
+    xi_all = np.broadcast_to(np.asarray(xi, dtype=np.float64), (n,))
+    S_all = np.broadcast_to(np.asarray(S, dtype=np.float64), (n,))
+    for lo in range(0, n, _CHECK_BLOCK):
+        hi = min(n, lo + _CHECK_BLOCK)
+        x, Vb, Pb, tb = xi_all[lo:hi], V[lo:hi], P[lo:hi], theta[lo:hi]
+        V0, S0 = np.ascontiguousarray(Vb / x ** 3), np.ascontiguousarray(S_all[lo:hi] / x)
+        P0, _, status = sliding_lookup_many(table, V0, S0, np.ascontiguousarray(tb))
+        off = status != 0
+        if off.any():
+            k = int(np.flatnonzero(off)[0])
+            raise bad(f"state/V[{lo + k}]", f"= {_num(Vb[k])} with theta = {_num(tb[k])} rad has no bridge in the "
+                                            f"table (status {int(status[k])})")
+        Pt = P0 / x
+        scale = np.maximum(np.abs(Pt), 1.0 / (x * pscale(V0, S0)))
+        err = np.abs(Pb - Pt) / scale
+        if np.any(err > 1e-3):
+            k = int(np.argmax(err))
+            raise bad(f"state/P[{lo + k}]", f"= {_num(Pb[k])} disagrees with the table's {_num(Pt[k])} at V = "
+                                            f"{_num(Vb[k])}, theta = {_num(tb[k])} rad (relative {err[k]:.2g} > 1e-3)")
