@@ -133,9 +133,9 @@ class MPIBackend:
         self._count_reduce(t)
         return float(red.combine(self.allpart))
 
-    #: True while the integrators divide global sums by the local array length (today); set
-    #: False once they divide by ``network.n_global`` (requested): then sums are returned as they are
-    divide_by_local_length = True
+    #: False: the integrators divide global sums by ``network.n_global`` (TransportProblem.n_global),
+    #: so sums are returned as they are; True only for integrators that divide by the local length
+    divide_by_local_length = False
 
     def _local_units(self, S, n_local):
         if not self.divide_by_local_length:

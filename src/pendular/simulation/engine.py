@@ -399,6 +399,7 @@ class Simulation:
         grid, rec = self.grid, self.recorder
         if self.atol is None:
             self.atol = 1e-3 * self.params.rtol * float(np.mean(st.V))
+        self.recorder.set_resolution(self.atol, self.params.rtol)
         ck_meta = dict(checkpoint_meta or {})
 
         def save(payload: dict) -> None:

@@ -142,6 +142,8 @@ class TransportProblem:
         self.CNc = params.C_meanfield * network.mean_coordination()
         self.rho_factor = params.rho_safety * (1.0 if self.model_id == 0 else self.CNc)
         self.atol = atol
+        # what means over bridges divide by: the global count (an MPI rank's network holds only its part)
+        self.n_global = int(getattr(network, "n_global", network.n_bridges))
         self.Sigma = np.zeros(network.n_beads if self.model_id == 0 else 1)
         self.Pbar = 0.0
         # per-run fast trial tables where the backend has them and the run is eligible
@@ -189,7 +191,7 @@ class TransportProblem:
         if self.model_id == 0:
             self.backend.bead_sums(self.net, P, self.Sigma)
         else:
-            self.Pbar = self.backend.total(P) / P.shape[0]
+            self.Pbar = self.backend.total(P) / self.n_global
 
     def flux(self, st, P, F):
         """F = dV/dt at pressures P; raises on non-finite fluxes."""
@@ -406,7 +408,7 @@ class RKC2:
         pb.flux(st, st.P, Dcur)
         atol = pb.atol
         err = math.sqrt(be.rkc_error_sq(st.V, Dprev, self.F0, Dcur, h, atol, pb.params.rtol)
-                        / st.V.shape[0])
+                        / pb.n_global)
         self._Ds = Dprev
         return err, -1, 0
 
