@@ -50,7 +50,7 @@ def ks(V: np.ndarray) -> float:
     return float(sst.kstest(V, "expon", args=(0.0, float(V.mean()))).statistic) if V.size > 1 else float("nan")
 
 
-def run(overrides: dict, save: str = "") -> dict:
+def run(overrides: dict, save: str = "", split: str = "bead") -> dict:
     exp = load_experiment(HERE / "config.toml", prepare=overrides)
     cfg = exp.prepare.to_prepare_config() if hasattr(exp, "prepare") else None
     if cfg is None:
@@ -66,12 +66,21 @@ def run(overrides: dict, save: str = "") -> dict:
                         ke=0.5 * float((sys.beads.mass * (sys.beads.v ** 2).sum(1)).sum()) / sys.beads.n)
         return orig(sys, p, ke, t_max, liquid=liquid, **kw)
 
+    orig_evenly = prep.Liquid.evenly
+
+    def evenly(*a, **k):
+        liq = orig_evenly(*a, **k)
+        liq.split = split
+        return liq
+
     prep.settle = settle
+    prep.Liquid.evenly = staticmethod(evenly)
     t0 = time.perf_counter()
     try:
         bed = prep.prepare(cfg)
     finally:
         prep.settle = orig
+        prep.Liquid.evenly = orig_evenly
     if save:
         bed.save(save)
         np.save(str(save) + ".shaking_V.npy", np.asarray(snap["V"]))
@@ -82,7 +91,7 @@ def run(overrides: dict, save: str = "") -> dict:
     contact = set(zip(np.asarray(bed.contact_i).tolist(), np.asarray(bed.contact_j).tolist()))
     is_contact = np.array([k in contact for k in keys])
     out = {
-        "overrides": overrides, "n_beads": int(cfg.n_beads), "n_bridges": int(V.size),
+        "overrides": overrides, "split": split, "n_beads": int(cfg.n_beads), "n_bridges": int(V.size),
         "wall_s": time.perf_counter() - t0, "settled": bool(bed.stats["settled"]),
         "packing_fraction": bed.stats["packing_fraction"], "mean_coordination": bed.stats["mean_coordination"],
         "mean_V": float(V.mean()), "v_new_over_meanV": float(cfg.v_new / V.mean()),
@@ -120,6 +129,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE overrides of [prepare]")
     ap.add_argument("--label", default="")
+    ap.add_argument("--split", default="bead", choices=("bead", "bridge"),
+                    help="rupture share rule during agitation (particles.liquid.Liquid.split)")
     ap.add_argument("--save", default="", help="write the bed here (and the end-of-shaking volumes to SAVE.shaking_V.npy)")
     ap.add_argument("--out", default=str(HERE / "results" / "diagnose.jsonl"))
     args = ap.parse_args(argv)
@@ -127,7 +138,7 @@ def main(argv=None):
     for kv in args.set:
         k, v = kv.split("=", 1)
         ov[k] = _value(v)
-    res = run(ov, args.save)
+    res = run(ov, args.save, args.split)
     res["label"] = args.label
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

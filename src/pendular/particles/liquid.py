@@ -41,18 +41,23 @@ from pendular.bridge.scaling import willett_gap, willett_gap_nb  # noqa: F401 (w
 from pendular.errors import DomainError, check_range
 
 
+#: Rupture share rules of :class:`Liquid` (see :func:`liquid_events_nb`).
+SPLITS = ("bead", "bridge")
+
+
 @jit
 def _xi(r, a, b):
     return 2.0 * r[a] * r[b] / (r[a] + r[b])
 
 
 @jit
-def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new):
+def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new, per_bridge=False):
     """Apply ruptures then formations in place; returns (nb, n_formed, n_ruptured).
 
     x: (n, 3) centres; r: (n,); bi, bj, bV: bridge arrays with capacity >= nb +
     len(new_i), the first nb used (bi < bj); film: (n,) bead films; new_i, new_j:
-    touching pairs (i < j) without a bridge.
+    touching pairs (i < j) without a bridge; per_bridge: the ruptured volume goes in equal
+    shares to every bridge on the two beads (else half to each bead, shared by its bridges).
     """
     n_rupt = 0
     k = 0
@@ -74,19 +79,34 @@ def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, 
         bi[k] = bi[nb]
         bj[k] = bj[nb]
         bV[k] = bV[nb]
-        half = 0.5 * V
-        for bead in (a, b):
+        if per_bridge:
+            # V in equal shares to every bridge on a or b; films only if neither has one
             cnt = 0
             for q in range(nb):
-                if bi[q] == bead or bj[q] == bead:
+                if bi[q] == a or bj[q] == a or bi[q] == b or bj[q] == b:
                     cnt += 1
             if cnt == 0:
-                film[bead] += half
+                film[a] += 0.5 * V
+                film[b] += 0.5 * V
             else:
-                share = half / cnt
+                share = V / cnt
+                for q in range(nb):
+                    if bi[q] == a or bj[q] == a or bi[q] == b or bj[q] == b:
+                        bV[q] += share
+        else:
+            half = 0.5 * V
+            for bead in (a, b):
+                cnt = 0
                 for q in range(nb):
                     if bi[q] == bead or bj[q] == bead:
-                        bV[q] += share
+                        cnt += 1
+                if cnt == 0:
+                    film[bead] += half
+                else:
+                    share = half / cnt
+                    for q in range(nb):
+                        if bi[q] == bead or bj[q] == bead:
+                            bV[q] += share
     n_form = 0
     for e in range(new_i.shape[0]):
         a = new_i[e]
@@ -120,7 +140,7 @@ def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, 
     return nb, n_form, n_rupt
 
 
-def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new):
+def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new, per_bridge=False):
     """Plain-Python twin of :func:`liquid_events_nb` (same arguments, same in-place semantics)."""
     n_rupt = 0
     k = 0
@@ -137,12 +157,20 @@ def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_
         n_rupt += 1
         nb -= 1
         bi[k], bj[k], bV[k] = bi[nb], bj[nb], bV[nb]
-        for bead in (a, b):
-            on = np.nonzero((bi[:nb] == bead) | (bj[:nb] == bead))[0]
+        if per_bridge:
+            on = np.nonzero((bi[:nb] == a) | (bj[:nb] == a) | (bi[:nb] == b) | (bj[:nb] == b))[0]
             if on.size == 0:
-                film[bead] += 0.5 * V
+                film[a] += 0.5 * V
+                film[b] += 0.5 * V
             else:
-                bV[on] += 0.5 * V / on.size
+                bV[on] += V / on.size
+        else:
+            for bead in (a, b):
+                on = np.nonzero((bi[:nb] == bead) | (bj[:nb] == bead))[0]
+                if on.size == 0:
+                    film[bead] += 0.5 * V
+                else:
+                    bV[on] += 0.5 * V / on.size
     n_form = 0
     for a, b in zip(new_i, new_j):
         xi = 2 * r[a] * r[b] / (r[a] + r[b])
@@ -187,14 +215,21 @@ class Liquid:
     v_new: float
     formed: int = 0
     ruptured: int = 0
+    split: str = "bead"
 
     @classmethod
     def evenly(cls, n: int, pi: np.ndarray, pj: np.ndarray, total: float, theta_a: float,
-               v_new: float = 1e-4) -> "Liquid":
-        """Distribute ``total`` evenly over the bridges (pi, pj); films as the even share if no pairs."""
+               v_new: float = 1e-4, split: str = "bead") -> "Liquid":
+        """Distribute ``total`` evenly over the bridges (pi, pj); films as the even share if no pairs.
+
+        split: the rupture share rule, "bead" (half of V to each bead, shared by its remaining
+        bridges) or "bridge" (V in equal shares to every remaining bridge on the two beads).
+        """
         check_range("liquid volume", total, 0.0, math.inf, lo_open=True)
         check_range("theta_a", theta_a, 0.0, math.pi / 2, hi_open=True, unit="rad")
         check_range("v_new", v_new, 0.0, 1.0, lo_open=True, unit="R0^3")
+        if split not in SPLITS:
+            raise DomainError(f"split = {split!r} is not a rupture share rule; allowed: {', '.join(SPLITS)}")
         pi, pj = np.minimum(pi, pj).astype(np.int64), np.maximum(pi, pj).astype(np.int64)
         m = pi.size
         cap = max(64, 2 * m + n)
@@ -206,7 +241,7 @@ class Liquid:
             bi[:m], bj[:m], bV[:m] = pi, pj, total / m
         # measure against what was actually stored (the even split itself rounds)
         stored = float(bV[:m].sum() + film.sum())
-        return cls(bi, bj, bV, m, film, stored, float(theta_a), float(v_new))
+        return cls(bi, bj, bV, m, film, stored, float(theta_a), float(v_new), split=split)
 
     def bridges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of (i, j, V) of the bridges in use."""
@@ -236,7 +271,7 @@ class Liquid:
                 setattr(self, name, grown)
         fn = liquid_events_nb if kernel == "numba" else liquid_events_numpy
         nb, nf, nr = fn(x, r, float(lx), float(ly), self.i, self.j, self.V, self.nb, self.film,
-                        ni, nj, self.theta_a, self.v_new)
+                        ni, nj, self.theta_a, self.v_new, self.split == "bridge")
         self.nb, self.formed, self.ruptured = int(nb), self.formed + int(nf), self.ruptured + int(nr)
         if self.nb and not (self.V[:self.nb].min() > 0.0):
             raise DomainError("a bridge volume became <= 0 during liquid bookkeeping (bug)")

@@ -1,0 +1,98 @@
+"""Agitation liquid rules (particles.liquid): the rupture share rules and the formation volume.
+
+Expected values are worked out by hand from the paper's rules (set-up A: "the volume V is
+equally split and distributed onto all bridges on the two beads"; a new bridge's "required,
+minimum fluid volume is provided by all neighboring bridges"), not read from the code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pendular.particles.liquid import Liquid, liquid_events_nb, liquid_events_numpy, willett_gap
+
+KERNELS = (liquid_events_nb, liquid_events_numpy)
+
+
+def _star():
+    """Bead 0 at the origin, bead 1 far away (the 0-1 bridge ruptures); bead 0 has one more
+    bridge (0-2), bead 1 three more (1-3, 1-4, 1-5). All beads r = 1, so xi = 1."""
+    x = np.array([[0, 0, 0], [10.0, 0, 0], [-2.0, 0, 0], [12.0, 0, 0], [10.0, 2.0, 0], [10.0, -2.0, 0]])
+    r = np.ones(6)
+    bi, bj, bV = np.zeros(16, np.int64), np.zeros(16, np.int64), np.zeros(16)
+    bi[:5], bj[:5], bV[:5] = [0, 0, 1, 1, 1], [1, 2, 3, 4, 5], [0.04, 0.01, 0.01, 0.01, 0.01]
+    return x, r, bi, bj, bV, np.zeros(6)
+
+
+@pytest.mark.parametrize("fn", KERNELS)
+def test_rupture_per_bridge_gives_every_bridge_on_both_beads_the_same_share(fn):
+    x, r, bi, bj, bV, film = _star()
+    assert 8.0 > willett_gap(0.04, 0.5)   # the gap (8 R0) is beyond S*: the 0-1 bridge ruptures
+    m, nf, nr = fn(x, r, 100.0, 100.0, bi, bj, bV, 5, film, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                   0.5, 1e-4, True)
+    assert (m, nf, nr) == (4, 0, 1)
+    got = {(int(a), int(b)): v for a, b, v in zip(bi[:m], bj[:m], bV[:m])}
+    # 0.04 over the four bridges on beads 0 and 1: 0.01 each
+    assert got == pytest.approx({(0, 2): 0.02, (1, 3): 0.02, (1, 4): 0.02, (1, 5): 0.02}, rel=1e-14)
+    assert film.sum() == 0.0
+
+
+@pytest.mark.parametrize("fn", KERNELS)
+def test_rupture_per_bead_halves_then_shares_on_each_bead(fn):
+    x, r, bi, bj, bV, film = _star()
+    m, nf, nr = fn(x, r, 100.0, 100.0, bi, bj, bV, 5, film, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                   0.5, 1e-4, False)
+    got = {(int(a), int(b)): v for a, b, v in zip(bi[:m], bj[:m], bV[:m])}
+    # 0.02 to the one bridge on bead 0, 0.02 / 3 to each of the three on bead 1
+    assert got == pytest.approx({(0, 2): 0.03, (1, 3): 0.01 + 0.02 / 3, (1, 4): 0.01 + 0.02 / 3,
+                                 (1, 5): 0.01 + 0.02 / 3}, rel=1e-14)
+
+
+@pytest.mark.parametrize("fn", KERNELS)
+def test_rupture_per_bridge_with_no_other_bridge_leaves_films(fn):
+    x = np.array([[0, 0, 0], [10.0, 0, 0]])
+    bi, bj, bV = np.zeros(4, np.int64), np.zeros(4, np.int64), np.zeros(4)
+    bi[0], bj[0], bV[0] = 0, 1, 0.02
+    film = np.zeros(2)
+    m, _, nr = fn(x, np.ones(2), 100.0, 100.0, bi, bj, bV, 1, film, np.zeros(0, np.int64),
+                  np.zeros(0, np.int64), 0.5, 1e-4, True)
+    assert (m, nr) == (0, 1)
+    assert film.tolist() == [0.01, 0.01]
+
+
+def test_per_bridge_kernels_agree_and_conserve():
+    rng = np.random.default_rng(3)
+    n = 30
+    x = rng.uniform(0, 5.0, (n, 3))
+    r = rng.uniform(0.8, 1.0, n)
+    pairs = sorted({(min(a, b), max(a, b)) for a, b in rng.integers(0, n, (60, 2)) if a != b})
+    nb = len(pairs)
+    cap = 2 * nb + 40
+    bi, bj, bV = np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap)
+    bi[:nb] = [p[0] for p in pairs]
+    bj[:nb] = [p[1] for p in pairs]
+    bV[:nb] = rng.exponential(0.02, nb)
+    film = np.zeros(n)
+    film[:3] = 0.005
+    have = set(pairs)
+    new = [(a, b) for a in range(n) for b in range(a + 1, n) if (a, b) not in have][:15]
+    ni, nj = np.array([p[0] for p in new]), np.array([p[1] for p in new])
+    total0 = bV[:nb].sum() + film.sum()
+    out = []
+    for fn in KERNELS:
+        a = [bi.copy(), bj.copy(), bV.copy(), film.copy()]
+        res = fn(x, r, 5.0, 5.0, a[0], a[1], a[2], nb, a[3], ni, nj, 0.5, 1e-3, True)
+        out.append((res, a))
+    assert out[0][0] == out[1][0]
+    m, nf, nr = out[0][0]
+    assert nr > 0 and nf > 0
+    np.testing.assert_allclose(out[0][1][2][:m], out[1][1][2][:m], rtol=1e-13)
+    total1 = out[0][1][2][:m].sum() + out[0][1][3].sum()
+    assert abs(total1 - total0) <= 1e-13 * total0
+    assert (out[0][1][2][:m] > 0).all()
+
+
+def test_liquid_split_option_is_checked():
+    with pytest.raises(Exception, match="split"):
+        Liquid.evenly(2, np.array([0]), np.array([1]), 1.0, 0.5, split="half")
