@@ -70,14 +70,20 @@ def main(argv: list[str] | None = None) -> dict:
     base = replace_options(exp, theta_a=h.theta_r_deg + dth, model=exp.sweep.models[0])
     src = str(args.bed or out / "bed.nc")
     result: dict = {"bed": bed.summary(), "dtheta_deg": dth, "theta_r_deg": h.theta_r_deg, "runs": {}}
+    # each run reads its bed from a file (network.source = "bed"): the real one and its zero-gap copy
+    bed_file = Path(src)
+    if not bed_file.is_file():
+        bed.save(bed_file)
+    zero_file = out / "bed_zero_gaps.nc"
+    zero_gaps(bed).save(zero_file)
     names = args.only.split(",") if args.only else list(CASES)
     for name in names:
         keep, rupture = CASES[name]
-        cfg = replace_sections(base, events={"rupture": rupture})
+        cfg = replace_sections(base, events={"rupture": rupture},
+                               network={"source": "bed", "path": str(bed_file if keep else zero_file)})
         path = out / f"{name}.nc"
-        sim = simulation_from_config(cfg, table=table, bed=bed if keep else zero_gaps(bed),
-                                     attrs={"source": src, "gaps": "real" if keep else "zero",
-                                            "case": name, "output_path": str(path)})
+        sim = simulation_from_config(cfg, table=table, attrs={"source": str(bed_file), "gaps": "real" if keep
+                                                               else "zero", "case": name, "output_path": str(path)})
         res = sim.run(exp.integrator.t_end, output=output_grid(exp), progress=progress, save_state=True)
         res.write(path)
         result["runs"][name] = {"file": str(path), "rupture": rupture, "gaps": "real" if keep else "zero",

@@ -332,7 +332,9 @@ class PrepareSection(Section):
     steps_per_cycle: int = num(200, lo=10, hi=10 ** 6, doc="Contact Dynamics steps per wall period")
     tol: float = num(1e-3, lo=0.0, hi=0.1, lo_open=True, doc="Gauss-Seidel tolerance")
     max_iter: int = num(300, lo=1, hi=10 ** 7, doc="Gauss-Seidel iteration limit")
-    v_new: float = num(1e-4, lo=0.0, hi=1.0, lo_open=True, unit="R0^3", doc="minimum volume of a new bridge")
+    v_new: float = num(1e-3, lo=0.0, hi=1.0, lo_open=True, unit="R0^3",
+                       doc="minimum volume of a new bridge, times xi^3 (1e-3: the bead films' liquid at a new "
+                           "contact at W = 0.02; scales as W^2)")
     settle_ke: float = num(1e-6, lo=0.0, hi=1.0, lo_open=True, unit="m+ g R+",
                            doc="kinetic energy per bead below which the bed has settled")
     max_settle_s: float = num(2.0, lo=0.0, hi=1e4, lo_open=True, unit="s", doc="limit of simulated settling "

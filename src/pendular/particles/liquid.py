@@ -18,13 +18,20 @@ Model (paper, set-up A; SPEC section 5). Liquid moves only through events:
 
 The wall is dry: wall contacts form no bridges.
 
-Minimum volume: v_new (R0^3, default 1e-4) is scaled by xi^3 (the Derjaguin
-scaling of the volume with the contact radius Rc = xi R0). 1e-4 R0^3 is the
-pendular-ring volume V = pi beta^4 / 2 (small-volume limit at contact) of a
-filling angle beta of about 5 deg: a bridge that exists but is two to three
-orders of magnitude below the mean bridge volume at W = 0.02, so formation
-does not redistribute much liquid by itself, and still well inside the
-bridge tables (V >= 1e-10).
+Formation volume: the paper fixes only that a new bridge is "small" and gets the
+"required, minimum fluid volume" from its neighbours; the number is ours. v_new (R0^3,
+default 1e-3) is scaled by xi^3 (the Derjaguin scaling of the volume with the contact
+radius Rc = xi R0). It is the liquid of the films of two beads where their surfaces meet
+at contact. Right after shaking the beads are covered by a thick film (paper, introduction;
+Kohonen et al. 2004) of thickness h = liquid per bead / bead area; at W = 0.02, r_pol = 0.8
+and packing fraction 0.63 that is h = 0.0095 R0 (liquid 0.097 R0^3 per bead on 10.2 R0^2).
+Two spheres at contact are within 2h of each other for rho^2 <= 2 h xi (gap rho^2 / xi),
+where the two films hold 4 pi h^2 xi and the gap itself holds 2 pi h^2 xi: 0.5e-3 to
+1.0e-3 R0^3 at xi = 0.9, i.e. v_new = 0.7e-3 to 1.4e-3; v_new = 1e-3 is the middle. h grows
+with W, so v_new scales as W^2 for other liquid contents (not done automatically). See
+experiments/setup_a_initial/README.md for what the distribution depends on (v_new = 1e-4
+leaves ~25 % of the bridges below a tenth of the mean; 3e-3 gives KS distance 0.09 to the
+exponential on 400 beads, but has no physical argument here).
 
 Lengths R0, volumes R0^3, angles radians.
 """
@@ -219,7 +226,7 @@ class Liquid:
 
     @classmethod
     def evenly(cls, n: int, pi: np.ndarray, pj: np.ndarray, total: float, theta_a: float,
-               v_new: float = 1e-4, split: str = "bead") -> "Liquid":
+               v_new: float = 1e-3, split: str = "bead") -> "Liquid":
         """Distribute ``total`` evenly over the bridges (pi, pj); films as the even share if no pairs.
 
         split: the rupture share rule, "bead" (half of V to each bead, shared by its remaining

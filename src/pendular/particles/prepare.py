@@ -44,9 +44,10 @@ class PrepareConfig:
     it replaces gamma); cycles: wall periods; seed; box_xy: lateral
     box size in R0 (0: chosen for a bed about as high as wide); steps_per_cycle:
     CD steps per wall period (sets dt); tol, max_iter: Gauss-Seidel; v_new:
-    minimum volume of a new bridge in R0^3 (scaled by xi^3, see
-    :mod:`pendular.particles.liquid`); settle_ke: kinetic-energy threshold per
-    bead in m+ g R+; max_settle_s: limit of simulated settling time in s.
+    minimum volume of a new bridge in R0^3 (scaled by xi^3; 1e-3 is the film
+    liquid at a new contact at W = 0.02, see :mod:`pendular.particles.liquid`);
+    settle_ke: kinetic-energy threshold per bead in m+ g R+; max_settle_s:
+    limit of simulated settling time in s.
     """
 
     n_beads: int = 2500
@@ -65,7 +66,7 @@ class PrepareConfig:
     steps_per_cycle: int = 200
     tol: float = 1e-3
     max_iter: int = 300
-    v_new: float = 1e-4
+    v_new: float = 1e-3
     settle_ke: float = 1e-6
     max_settle_s: float = 2.0
 
