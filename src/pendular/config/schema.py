@@ -239,8 +239,12 @@ class IntegratorConfig(Section):
 class EventsConfig(Section):
     """Discrete events of the engine."""
 
-    rupture: Literal["exact", "willett"] = txt("exact", doc="rupture distance: exact (from the table) or "
-                                                            "Willett's S0* = (1 + theta/2) V^(1/3)")
+    rupture: Literal["exact", "willett"] = txt(
+        "exact", doc="rupture distance of bridges at gaps S > 0, before and during the run: exact (the "
+                     "table's Young-Laplace rupture gap, where the stable bridge ceases to exist) or willett "
+                     "(Willett's S* = xi (1 + theta/2) (V/xi^3)^(1/3) when that comes first, checked after "
+                     "every step: the paper's approximate criterion, the one set-up A's agitation uses); "
+                     "bridges at S = 0 never rupture")
     beyond: Literal["rupture", "error"] = txt("rupture", doc="a bridge beyond its rupture distance at the "
                                                              "start: rupture it, or stop with an error")
 
