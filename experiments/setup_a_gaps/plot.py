@@ -38,7 +38,8 @@ def main(argv: list[str] | None = None) -> Path:
         x = V / V.mean()
         cnt, e = np.histogram(x, bins=30, range=(0.0, max(4.0, float(x.max()))))
         ax[0].semilogy(0.5 * (e[1:] + e[:-1]), np.where(cnt > 0, cnt / (x.size * np.diff(e)), np.nan), "-o",
-                       ms=3, label=f"{label}: $\\sigma_v^2$ = {run['sigma_v2_end']:.3g}")
+                       ms=3, label=f"{label}: $\\sigma_v^2$ = {run['sigma_v2_end']:.3g}, "
+                             f"$\\sigma_v^2/\\langle V\\rangle^2$ = {run['sigma_v2_over_meanV2_end']:.3f}")
         ax[2].loglog(ds["time"].values[1:], ds["sigma_v2"].values[1:], label=label)
         if name == "real_exact":
             S = ds["S"].values

@@ -11,8 +11,6 @@ give the dependences.
 from __future__ import annotations
 
 import dataclasses
-import math
-
 import numpy as np
 import pytest
 
@@ -54,7 +52,8 @@ def test_default_preparation_volume_distribution(bed):
     Measured (400 beads, seed 1): 0.147 with the default v_new = 1e-3 (0.195 with the old 1e-4).
     The paper's rules with the film-estimated formation volume do not reach 0.1 (that needs
     v_new >= 3e-3, see experiments/setup_a_initial/README.md): the bound is the achievable one,
-    0.147 plus the spread over seeds (0.147-0.150 for seeds 1 and 7) and a margin of 0.01.
+    0.147 for this bed plus a margin of 0.013 (other beds: 0.150 at 400 beads seed 7, 0.163 at
+    1000 beads seed 3; the old v_new gave 0.188-0.195 at 400 beads).
     The excess of small bridges that makes the distance is checked directly too: below a tenth
     of the mean volume an exponential holds 9.5 %; measured 24 %, 28-29 % at v_new = 1e-4.
     """
@@ -68,26 +67,37 @@ def test_default_preparation_volume_distribution(bed):
 def test_most_bridges_end_near_theta_a(runs):
     """At the end of the static run most bridges are near theta_a (within 2 deg).
 
-    Liquid flows from large bridges (higher pressure) to small ones; the receivers advance at
-    theta_a, the donors first pin (theta falls from theta_a with beta fixed) and only recede
-    after losing enough volume to reach theta_r. Most bridges receive, so most stay advancing.
+    A small bridge at contact has the more negative pressure, so liquid flows from the large
+    bridges to the small ones: the receivers advance at theta_a, the donors first pin (theta
+    falls from theta_a at fixed beta) and recede only after losing enough volume; as the
+    pressures equalise the flows stop with most donors still pinned close to theta_a.
+    Measured (400 beads, seed 7, experiments/setup_a_gaps): 0.54 with the real gaps, 0.58 with
+    S = 0; the bridges in the pinned mode are 86 %, most of them still within 2 deg of theta_a.
     """
-    for ds in runs.values():
-        assert ds["fraction_theta_near_a"].values[-1] > 0.5
+    for name, ds in runs.items():
+        frac = float(ds["fraction_theta_near_a"].values[-1])
+        assert frac > 0.5, f"{name}: fraction near theta_a at the end = {frac:.3f}"
 
 
 def test_zero_gaps_against_real_gaps(runs):
-    """The paper: gap bridges are rare and the gap PDF has a negligible impact.
+    """The paper: gap bridges are rare and the gap PDF has a "negligible impact".
 
-    Same bed, same volumes, real S vs S = 0 (xi kept): the final sigma_v^2 differ by little
-    compared with how far each run moved sigma_v^2 from its start.
+    Same bed and volumes, real S against S = 0 (xi kept), network model, dtheta = 25 deg, to the
+    plateau (sigma_v^2 constant from 0.1 T0). Measured (400 beads, seed 7): sigma_v^2 falls from
+    9.34e-4 to 6.31e-5 (real) and 5.21e-5 (zero gaps); 131 of 1487 bridges (8.8 %) rupture with
+    the real gaps (the same with either rupture criterion), none at S = 0, so <V> of the
+    existing bridges rises by 9.7 % and sigma_v^2 by 21 %. The shape does not change:
+    sigma_v^2 / <V>^2 = 0.0663 (real) vs 0.0659 (zero), 0.6 % apart. The claim tested: the
+    normalised final variances agree within 5 %, while the run itself reduced sigma_v^2 by
+    more than 5x; volume is conserved in both.
     """
     s = {k: ds["sigma_v2"].values for k, ds in runs.items()}
-    assert s["real"][0] == pytest.approx(s["zero"][0], rel=1e-12)        # the same initial volumes
-    change = abs(s["zero"][-1] - s["zero"][0])
-    assert change > 0.1 * s["zero"][0]                                      # the static run did something
-    assert abs(s["real"][-1] - s["zero"][-1]) < 0.5 * change
-    for ds in runs.values():
-        assert abs(ds["volume_drift"].values[-1]) < 1e-9
+    m = {k: ds["mean_V"].values for k, ds in runs.items()}
+    assert s["real"][0] == pytest.approx(s["zero"][0], rel=1e-12)         # the same initial volumes
+    for k in runs:
+        assert s[k][-1] < s[k][0] / 5, f"{k}: sigma_v^2 {s[k][0]:.3g} -> {s[k][-1]:.3g}"
+        assert abs(runs[k]["volume_drift"].values[-1]) < 1e-9
+    norm = {k: s[k][-1] / m[k][-1] ** 2 for k in runs}
+    assert norm["real"] == pytest.approx(norm["zero"], rel=0.05), norm
+    # bridges at contact never rupture
     assert int(runs["zero"]["n_alive"].values[-1]) == int(runs["zero"]["n_alive"].values[0])
-    assert math.isfinite(float(s["real"][-1]))
