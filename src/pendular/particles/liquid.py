@@ -31,7 +31,8 @@ where the two films hold 4 pi h^2 xi and the gap itself holds 2 pi h^2 xi: 0.5e-
 with W, so v_new scales as W^2 for other liquid contents (not done automatically). See
 experiments/setup_a_initial/README.md for what the distribution depends on (v_new = 1e-4
 leaves ~25 % of the bridges below a tenth of the mean; 3e-3 gives KS distance 0.09 to the
-exponential on 400 beads, but has no physical argument here).
+exponential on 400 beads, but has no physical argument here). :func:`film_thickness` and
+:func:`film_formation_volume` give the numbers.
 
 Lengths R0, volumes R0^3, angles radians.
 """
@@ -46,6 +47,30 @@ import numpy as np
 from pendular._jit import jit
 from pendular.bridge.scaling import willett_gap, willett_gap_nb  # noqa: F401 (willett_gap_nb re-exported)
 from pendular.errors import DomainError, check_range
+
+
+def film_thickness(W: float, packing_fraction: float, r_pol: float) -> float:
+    """Thickness h [R0] of a uniform film holding all the liquid on beads with radii uniform in
+    [r_pol, 1]: h = liquid per bead / bead area = W <r^3> / (3 phi <r^2>) (W = liquid / sample
+    volume, sample volume = bead volume / phi)."""
+    check_range("W", W, 0.0, 0.3, lo_open=True, hi_open=True)
+    check_range("packing_fraction", packing_fraction, 0.0, 1.0, lo_open=True)
+    check_range("r_pol", r_pol, 0.0, 1.0, lo_open=True)
+    if r_pol == 1.0:
+        r3 = r2 = 1.0
+    else:   # moments of the uniform distribution on [r_pol, 1]
+        r3 = (1.0 - r_pol ** 4) / (4.0 * (1.0 - r_pol))
+        r2 = (1.0 - r_pol ** 3) / (3.0 * (1.0 - r_pol))
+    return W * r3 / (3.0 * packing_fraction * r2)
+
+
+def film_formation_volume(h: float, xi: float) -> tuple[float, float]:
+    """The liquid a new contact collects from two films of thickness h [R0] (module docstring):
+    (2 pi h^2 xi, 4 pi h^2 xi) [R0^3], the gap volume and the film volume where the surfaces
+    are within 2 h of each other (gap rho^2 / xi at distance rho from the contact axis)."""
+    check_range("h", h, 0.0, 1.0, lo_open=True, unit="R0")
+    check_range("xi", xi, 0.0, 1.0, lo_open=True)
+    return 2.0 * math.pi * h * h * xi, 4.0 * math.pi * h * h * xi
 
 
 #: Rupture share rules of :class:`Liquid` (see :func:`liquid_events_nb`).

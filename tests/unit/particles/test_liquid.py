@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pendular.particles.liquid import Liquid, liquid_events_nb, liquid_events_numpy, willett_gap
+from pendular.particles.liquid import (Liquid, film_formation_volume, film_thickness, liquid_events_nb,
+                                       liquid_events_numpy, willett_gap)
 
 KERNELS = (liquid_events_nb, liquid_events_numpy)
 
@@ -96,3 +97,23 @@ def test_per_bridge_kernels_agree_and_conserve():
 def test_liquid_split_option_is_checked():
     with pytest.raises(Exception, match="split"):
         Liquid.evenly(2, np.array([0]), np.array([1]), 1.0, 0.5, split="half")
+
+
+def test_film_thickness_by_hand():
+    # r uniform in [0.8, 1]: <r^3> = (1 - 0.8^4) / (4 * 0.2) = 0.738, <r^2> = (1 - 0.8^3) / (3 * 0.2) = 0.81333
+    assert film_thickness(0.02, 0.635, 0.8) == pytest.approx(0.02 * 0.738 / (3 * 0.635 * 0.81333), rel=1e-5)
+    # equal beads: liquid W (4/3 pi) / phi on 4 pi: h = W / (3 phi)
+    assert film_thickness(0.03, 0.6, 1.0) == pytest.approx(0.03 / 1.8, rel=1e-14)
+    with pytest.raises(Exception, match="W"):
+        film_thickness(0.5, 0.6, 0.8)
+
+
+def test_default_formation_volume_is_the_film_estimate():
+    """PrepareConfig's v_new (per xi^3) lies in the film estimate's bracket at the paper's W = 0.02,
+    r_pol = 0.8, the measured packing fraction ~0.635 and the typical xi = 0.9."""
+    from pendular.particles.prepare import PrepareConfig
+
+    cfg = PrepareConfig()
+    h = film_thickness(cfg.W, 0.635, cfg.r_pol)
+    lo, hi = film_formation_volume(h, 0.9)
+    assert lo / 0.9 ** 3 <= cfg.v_new <= hi / 0.9 ** 3
