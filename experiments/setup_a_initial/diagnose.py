@@ -131,7 +131,8 @@ def main(argv=None):
     ap.add_argument("--label", default="")
     ap.add_argument("--split", default="bead", choices=("bead", "bridge"),
                     help="rupture share rule during agitation (particles.liquid.Liquid.split)")
-    ap.add_argument("--save", default="", help="write the bed here (and the end-of-shaking volumes to SAVE.shaking_V.npy)")
+    ap.add_argument("--save", default="",
+                    help="write the bed here (and the end-of-shaking volumes to SAVE.shaking_V.npy)")
     ap.add_argument("--out", default=str(HERE / "results" / "diagnose.jsonl"))
     args = ap.parse_args(argv)
     ov = {}
