@@ -18,13 +18,21 @@ Model (paper, set-up A; SPEC section 5). Liquid moves only through events:
 
 The wall is dry: wall contacts form no bridges.
 
-Minimum volume: v_new (R0^3, default 1e-4) is scaled by xi^3 (the Derjaguin
-scaling of the volume with the contact radius Rc = xi R0). 1e-4 R0^3 is the
-pendular-ring volume V = pi beta^4 / 2 (small-volume limit at contact) of a
-filling angle beta of about 5 deg: a bridge that exists but is two to three
-orders of magnitude below the mean bridge volume at W = 0.02, so formation
-does not redistribute much liquid by itself, and still well inside the
-bridge tables (V >= 1e-10).
+Formation volume: the paper fixes only that a new bridge is "small" and gets the
+"required, minimum fluid volume" from its neighbours; the number is ours. v_new (R0^3,
+default 1e-3) is scaled by xi^3 (the Derjaguin scaling of the volume with the contact
+radius Rc = xi R0). It is the liquid of the films of two beads where their surfaces meet
+at contact. Right after shaking the beads are covered by a thick film (paper, introduction;
+Kohonen et al. 2004) of thickness h = liquid per bead / bead area; at W = 0.02, r_pol = 0.8
+and packing fraction 0.63 that is h = 0.0095 R0 (liquid 0.097 R0^3 per bead on 10.2 R0^2).
+Two spheres at contact are within 2h of each other for rho^2 <= 2 h xi (gap rho^2 / xi),
+where the two films hold 4 pi h^2 xi and the gap itself holds 2 pi h^2 xi: 0.5e-3 to
+1.0e-3 R0^3 at xi = 0.9, i.e. v_new = 0.7e-3 to 1.4e-3; v_new = 1e-3 is the middle. h grows
+with W, so v_new scales as W^2 for other liquid contents (not done automatically). See
+experiments/setup_a_initial/README.md for what the distribution depends on (v_new = 1e-4
+leaves ~25 % of the bridges below a tenth of the mean; 3e-3 gives KS distance 0.09 to the
+exponential on 400 beads, but has no physical argument here). :func:`film_thickness` and
+:func:`film_formation_volume` give the numbers.
 
 Lengths R0, volumes R0^3, angles radians.
 """
@@ -41,18 +49,47 @@ from pendular.bridge.scaling import willett_gap, willett_gap_nb  # noqa: F401 (w
 from pendular.errors import DomainError, check_range
 
 
+def film_thickness(W: float, packing_fraction: float, r_pol: float) -> float:
+    """Thickness h [R0] of a uniform film holding all the liquid on beads with radii uniform in
+    [r_pol, 1]: h = liquid per bead / bead area = W <r^3> / (3 phi <r^2>) (W = liquid / sample
+    volume, sample volume = bead volume / phi)."""
+    check_range("W", W, 0.0, 0.3, lo_open=True, hi_open=True)
+    check_range("packing_fraction", packing_fraction, 0.0, 1.0, lo_open=True)
+    check_range("r_pol", r_pol, 0.0, 1.0, lo_open=True)
+    if r_pol == 1.0:
+        r3 = r2 = 1.0
+    else:   # moments of the uniform distribution on [r_pol, 1]
+        r3 = (1.0 - r_pol ** 4) / (4.0 * (1.0 - r_pol))
+        r2 = (1.0 - r_pol ** 3) / (3.0 * (1.0 - r_pol))
+    return W * r3 / (3.0 * packing_fraction * r2)
+
+
+def film_formation_volume(h: float, xi: float) -> tuple[float, float]:
+    """The liquid a new contact collects from two films of thickness h [R0] (module docstring):
+    (2 pi h^2 xi, 4 pi h^2 xi) [R0^3], the gap volume and the film volume where the surfaces
+    are within 2 h of each other (gap rho^2 / xi at distance rho from the contact axis)."""
+    check_range("h", h, 0.0, 1.0, lo_open=True, unit="R0")
+    check_range("xi", xi, 0.0, 1.0, lo_open=True)
+    return 2.0 * math.pi * h * h * xi, 4.0 * math.pi * h * h * xi
+
+
+#: Rupture share rules of :class:`Liquid` (see :func:`liquid_events_nb`).
+SPLITS = ("bead", "bridge")
+
+
 @jit
 def _xi(r, a, b):
     return 2.0 * r[a] * r[b] / (r[a] + r[b])
 
 
 @jit
-def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new):
+def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new, per_bridge=False):
     """Apply ruptures then formations in place; returns (nb, n_formed, n_ruptured).
 
     x: (n, 3) centres; r: (n,); bi, bj, bV: bridge arrays with capacity >= nb +
     len(new_i), the first nb used (bi < bj); film: (n,) bead films; new_i, new_j:
-    touching pairs (i < j) without a bridge.
+    touching pairs (i < j) without a bridge; per_bridge: the ruptured volume goes in equal
+    shares to every bridge on the two beads (else half to each bead, shared by its bridges).
     """
     n_rupt = 0
     k = 0
@@ -74,19 +111,34 @@ def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, 
         bi[k] = bi[nb]
         bj[k] = bj[nb]
         bV[k] = bV[nb]
-        half = 0.5 * V
-        for bead in (a, b):
+        if per_bridge:
+            # V in equal shares to every bridge on a or b; films only if neither has one
             cnt = 0
             for q in range(nb):
-                if bi[q] == bead or bj[q] == bead:
+                if bi[q] == a or bj[q] == a or bi[q] == b or bj[q] == b:
                     cnt += 1
             if cnt == 0:
-                film[bead] += half
+                film[a] += 0.5 * V
+                film[b] += 0.5 * V
             else:
-                share = half / cnt
+                share = V / cnt
+                for q in range(nb):
+                    if bi[q] == a or bj[q] == a or bi[q] == b or bj[q] == b:
+                        bV[q] += share
+        else:
+            half = 0.5 * V
+            for bead in (a, b):
+                cnt = 0
                 for q in range(nb):
                     if bi[q] == bead or bj[q] == bead:
-                        bV[q] += share
+                        cnt += 1
+                if cnt == 0:
+                    film[bead] += half
+                else:
+                    share = half / cnt
+                    for q in range(nb):
+                        if bi[q] == bead or bj[q] == bead:
+                            bV[q] += share
     n_form = 0
     for e in range(new_i.shape[0]):
         a = new_i[e]
@@ -120,7 +172,7 @@ def liquid_events_nb(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, 
     return nb, n_form, n_rupt
 
 
-def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new):
+def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_a, v_new, per_bridge=False):
     """Plain-Python twin of :func:`liquid_events_nb` (same arguments, same in-place semantics)."""
     n_rupt = 0
     k = 0
@@ -137,12 +189,20 @@ def liquid_events_numpy(x, r, lx, ly, bi, bj, bV, nb, film, new_i, new_j, theta_
         n_rupt += 1
         nb -= 1
         bi[k], bj[k], bV[k] = bi[nb], bj[nb], bV[nb]
-        for bead in (a, b):
-            on = np.nonzero((bi[:nb] == bead) | (bj[:nb] == bead))[0]
+        if per_bridge:
+            on = np.nonzero((bi[:nb] == a) | (bj[:nb] == a) | (bi[:nb] == b) | (bj[:nb] == b))[0]
             if on.size == 0:
-                film[bead] += 0.5 * V
+                film[a] += 0.5 * V
+                film[b] += 0.5 * V
             else:
-                bV[on] += 0.5 * V / on.size
+                bV[on] += V / on.size
+        else:
+            for bead in (a, b):
+                on = np.nonzero((bi[:nb] == bead) | (bj[:nb] == bead))[0]
+                if on.size == 0:
+                    film[bead] += 0.5 * V
+                else:
+                    bV[on] += 0.5 * V / on.size
     n_form = 0
     for a, b in zip(new_i, new_j):
         xi = 2 * r[a] * r[b] / (r[a] + r[b])
@@ -187,14 +247,21 @@ class Liquid:
     v_new: float
     formed: int = 0
     ruptured: int = 0
+    split: str = "bead"
 
     @classmethod
     def evenly(cls, n: int, pi: np.ndarray, pj: np.ndarray, total: float, theta_a: float,
-               v_new: float = 1e-4) -> "Liquid":
-        """Distribute ``total`` evenly over the bridges (pi, pj); films as the even share if no pairs."""
+               v_new: float = 1e-3, split: str = "bead") -> "Liquid":
+        """Distribute ``total`` evenly over the bridges (pi, pj); films as the even share if no pairs.
+
+        split: the rupture share rule, "bead" (half of V to each bead, shared by its remaining
+        bridges) or "bridge" (V in equal shares to every remaining bridge on the two beads).
+        """
         check_range("liquid volume", total, 0.0, math.inf, lo_open=True)
         check_range("theta_a", theta_a, 0.0, math.pi / 2, hi_open=True, unit="rad")
         check_range("v_new", v_new, 0.0, 1.0, lo_open=True, unit="R0^3")
+        if split not in SPLITS:
+            raise DomainError(f"split = {split!r} is not a rupture share rule; allowed: {', '.join(SPLITS)}")
         pi, pj = np.minimum(pi, pj).astype(np.int64), np.maximum(pi, pj).astype(np.int64)
         m = pi.size
         cap = max(64, 2 * m + n)
@@ -206,7 +273,7 @@ class Liquid:
             bi[:m], bj[:m], bV[:m] = pi, pj, total / m
         # measure against what was actually stored (the even split itself rounds)
         stored = float(bV[:m].sum() + film.sum())
-        return cls(bi, bj, bV, m, film, stored, float(theta_a), float(v_new))
+        return cls(bi, bj, bV, m, film, stored, float(theta_a), float(v_new), split=split)
 
     def bridges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of (i, j, V) of the bridges in use."""
@@ -236,7 +303,7 @@ class Liquid:
                 setattr(self, name, grown)
         fn = liquid_events_nb if kernel == "numba" else liquid_events_numpy
         nb, nf, nr = fn(x, r, float(lx), float(ly), self.i, self.j, self.V, self.nb, self.film,
-                        ni, nj, self.theta_a, self.v_new)
+                        ni, nj, self.theta_a, self.v_new, self.split == "bridge")
         self.nb, self.formed, self.ruptured = int(nb), self.formed + int(nf), self.ruptured + int(nr)
         if self.nb and not (self.V[:self.nb].min() > 0.0):
             raise DomainError("a bridge volume became <= 0 during liquid bookkeeping (bug)")
