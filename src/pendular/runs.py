@@ -93,7 +93,8 @@ def build_source(cfg, *, log: Log = _quiet, bed=None) -> dict[str, Any]:
     net_cfg = cfg.network
     src = net_cfg.source
     attrs: dict[str, Any] = {"network_source": src}
-    bed = None
+    if src not in ("bed", "prepare"):
+        bed = None      # a bed is the network only for those sources
     if src == "lattice":
         from pendular.network import cubic_lattice
 

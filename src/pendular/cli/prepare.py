@@ -30,7 +30,7 @@ _OPTIONS = {
     "--box-xy": ("box_xy", float, "Lateral box size [R0; default 0: bed about as high as wide]."),
     "--steps-per-cycle": ("steps_per_cycle", int, "CD time steps per wall period [default 200]."),
     "--tol": ("tol", float, "Gauss-Seidel tolerance, relative impulse change per sweep [default 1e-3]."),
-    "--v-new": ("v_new", float, "Minimum volume of a new bridge [R0^3, times xi^3; default 1e-4]."),
+    "--v-new": ("v_new", float, "Minimum volume of a new bridge [R0^3, times xi^3; default 1e-3]."),
 }
 
 
