@@ -37,15 +37,18 @@ class NumbaBackend:
     def fast_path(self, tab, net, params):
         """Per-run fast trial tables (:mod:`pendular.bridge.fastpath`) or None where not eligible.
 
-        Eligible: every bridge at S = 0, xi = 1 and theta_r, theta_a inside the table
-        (set-up B); built in ~0.1 s (plus compilation once). ``fast_path=False`` at
-        construction always gives None (the general path, e.g. as a reference).
+        Eligible: some bridge at S = 0 (any xi: Derjaguin scaling) and theta_r, theta_a
+        inside the table (set-up B, the contacts of a packing); built in ~0.1 s (plus
+        compilation once). The bridges with S > 0 keep the general law (``FastPath.gen``,
+        partitioned here once per run). ``fast_path=False`` at construction always gives
+        None (the general path, e.g. as a reference).
         """
         from pendular.bridge import fastpath
 
         if not self.use_fast_path or not fastpath.eligible(net, params.theta_r, params.theta_a, tab):
             return None
-        return fastpath.build_fast_path(tab, float(params.theta_r), float(params.theta_a))
+        ft = fastpath.build_fast_path(tab, float(params.theta_r), float(params.theta_a))
+        return fastpath.partition(ft, net)
 
     def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P, fast=None):
         """P (n,) = trial pressure at V0 + cD D from committed (beta, theta); returns (bad, code).
@@ -54,7 +57,8 @@ class NumbaBackend:
         """
         if fast is not None:
             return k.trial_pressures_fast(*pressure_args(fast), tab, V0, D, float(cD), net.S, net.xi,
-                                          beta, theta, float(theta_r), float(theta_a), P)
+                                          beta, theta, float(theta_r), float(theta_a), P,
+                                          gen=fast.gen)
         return k.trial_pressures(tab, V0, D, float(cD), net.S, net.xi, beta, theta,
                                  float(theta_r), float(theta_a), P)
 
@@ -62,13 +66,17 @@ class NumbaBackend:
         """V0 += cD D and return-mapped (beta, theta, mode, P) in place; returns failure count."""
         if fast is not None:
             return int(k.commit_fast(*state_args(fast), tab, V0, D, float(cD), net.S, net.xi, beta,
-                                     theta, mode, float(theta_r), float(theta_a), P))
+                                     theta, mode, float(theta_r), float(theta_a), P, gen=fast.gen))
         return int(k.commit(tab, V0, D, float(cD), net.S, net.xi, beta, theta, mode,
                             float(theta_r), float(theta_a), P))
 
     def project_sliding(self, fast, V, beta, theta, mode, P):
-        """Advancing / receding bridges onto the fast path's sliding branch (beta, theta, P in place)."""
-        k.project_sliding_fast(*state_args(fast), V, beta, theta, mode, P)
+        """Advancing / receding fast-law bridges onto the fast law's sliding branch (in place).
+
+        The network's general-law bridges and Derjaguin factors come with ``fast``
+        (``FastPath.gen``, ``FastPath.xi``, set by :meth:`fast_path`).
+        """
+        k.project_sliding_fast(*state_args(fast), V, beta, theta, mode, P, xi=fast.xi, gen=fast.gen)
 
     def bead_sums(self, net, P, Sigma):
         """Sigma (m,) = sum of P over each bead's bridges."""
@@ -134,7 +142,8 @@ class NumbaBackend:
             a, b, nb, Cs = net.bead_a, net.bead_b, net.bridges_per_bead, net.conductance
         if fast is not None:
             v, i, c = k.stiffness_fast(*pressure_args(fast), model, tab, V0, net.S, net.xi, beta, theta,
-                                       float(theta_r), float(theta_a), P0, a, b, nb, Cs, float(rel))
+                                       float(theta_r), float(theta_a), P0, a, b, nb, Cs, float(rel),
+                                       gen=fast.gen)
         else:
             v, i, c = k.stiffness(model, tab, V0, net.S, net.xi, beta, theta, float(theta_r),
                                   float(theta_a), P0, a, b, nb, Cs, float(rel))

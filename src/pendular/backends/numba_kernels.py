@@ -10,6 +10,22 @@ Array shapes: ``n`` bridges, ``m`` beads. Per-bridge parameters ``S``, ``xi``
 and the per-bead conductance ``C`` have length n (m) or 1 (uniform), read with a
 stride of 1 or 0.
 
+Two bridge laws (docs/DESIGN.md, "Fast trial path"):
+
+- the *general law* (the bridge table, any S and xi, the exact solver inside its
+  band): :func:`general_ops`, the one kernel that reaches the exact solver. Every
+  general-law operation (trial, commit, stiffness, initial state) is an ``op`` of
+  it over all bridges or over an index list, so numba/LLVM compile the solver
+  path once instead of once per kernel (compile time of a first run);
+- the *fast law* (``bridge.fastpath``: the resampled S = 0 tables under Derjaguin
+  scaling): branch-free, vectorised loops over all bridges (``_fast_*``,
+  ``lattice_stage_trial``) that never call the general law. Their results for the
+  general-law bridges of the run (``FastPath.gen``) and for the chunks holding a
+  volume outside the fast law's range are overwritten afterwards by
+  :func:`general_ops` over the merged index list (:func:`_redo_list`). The two
+  are composed in Python (``*_fast`` below): a numba call of general_ops from a
+  fast kernel would link a copy of the solver into it again.
+
 Failure codes returned with the first failing bridge index (-1 = none):
 ``FAIL_VOLUME`` (trial volume <= 0 or NaN), ``FAIL_TABLE`` (the hysteresis /
 table kernel returned a nonzero status), ``FAIL_NONFINITE`` (a pressure or
@@ -21,7 +37,7 @@ from numba import prange
 
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
-from pendular.bridge.fastpath import fast_pressure, fast_state, outside
+from pendular.bridge.fastpath import fast_pressure, fast_state, outside, unit_scale, xi_arg
 from pendular.hysteresis import advancing_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
@@ -29,11 +45,23 @@ from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FA
 
 _NCHUNK = 64
 
-
 # The per-bridge return mapping is pendular.hysteresis.trial_state itself (bracketed:
-# one sliding lookup decides advancing, Newton only for pinned bridges); the kernels
-# below inline it, so there is one implementation of the hysteresis rule.
+# one sliding lookup decides advancing, Newton only for pinned bridges); general_ops
+# inlines it, so there is one implementation of the general-law hysteresis rule.
 trial_state = reference_trial_state
+
+#: general_ops operations
+OP_TRIAL = 0        # P[i] = trial pressure at V0[i] + cD D[i]
+OP_COMMIT = 1       # V0[i] += cD D[i] and the return-mapped (mode, beta, theta, P)
+OP_STIFFNESS = 2    # max_i w_i |dP/dV|_i at V0
+OP_INITIAL = 3      # sliding bridges at theta_a (beta, P)
+
+_NOIDX = np.zeros(0, np.int64)
+_NOMODE = np.zeros(1, np.int8)
+_NOINT = np.zeros(1, np.int32)
+_NOF = np.zeros(1)
+_S0 = np.zeros(1)
+_XI1 = np.ones(1)
 
 
 @jit
@@ -53,67 +81,168 @@ def _first_bad(bad, code):
 
 
 @jit
-def _trial_chunk(tab, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, theta_r, theta_a, P):
-    """General-path trial of bridges lo..hi-1 into P: (first failing bridge or -1, code)."""
-    for i in range(lo, hi):
-        v = V0[i] + cD * D[i]
-        if not np.isfinite(v):
-            return i, FAIL_NONFINITE
-        if not (v > 0.0):
-            return i, FAIL_VOLUME
-        _, _, _, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                     theta_r, theta_a)
-        if st != 0:
-            return i, FAIL_TABLE
-        if not np.isfinite(p):
-            return i, FAIL_NONFINITE
-        P[i] = p
-    return -1, FAIL_NONE
+def _weight(C, sC, nb, a, b):
+    """w_i = sum of C_a n_a over the two beads with n_a >= 2 (``BridgeNetwork.spectral_weight``)."""
+    wa = C[a * sC] * nb[a] if nb[a] > 1 else 0.0
+    wb = C[b * sC] * nb[b] if nb[b] > 1 else 0.0
+    return wa + wb
 
 
-@pjit
-def trial_pressures(tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
-    """P[i] = trial pressure of bridge i at volume V0[i] + cD D[i] from its committed (beta, theta).
+# --- the general law: one kernel, one compiled copy of the exact-solver path ----------------
 
-    Returns (first failing bridge or -1, failure code). P [gamma/R0], (n,).
+
+@jit
+def _general_chunk(op, tab, idx, use_all, lo, hi, V0, D, cD, S, sS, xi, sX, beta, theta, mode,
+                   theta_r, theta_a, P, model, bead_a, bead_b, nb, C, sC, rel):
+    """``op`` on the bridges k = lo..hi-1 of the list (i = k, or idx[k]).
+
+    Returns (maximum for OP_STIFFNESS, first failing bridge or -1, code, number of
+    failures). Trial and stiffness stop at the first failure of the chunk; commit
+    and initial states go on and count.
     """
-    n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    bad = np.full(nch, -1, np.int64)
-    code = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD, S, sS,
-                                       xi, sX, beta, theta, theta_r, theta_a, P)
-    return _first_bad(bad, code)
-
-
-@pjit
-def commit(tab, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P):
-    """Accept a step: V0 += cD D, and the return-mapped (mode, beta, theta, P) at the new volume.
-
-    Call only after :func:`trial_pressures` succeeded at the same volumes (the
-    trial is deterministic, so this cannot fail); returns the number of failures (0).
-    """
-    n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    nbad = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        for i in range(c * size, min(n, (c + 1) * size)):
+    mx = 0.0
+    nbad = 0
+    first = -1
+    fcode = FAIL_NONE
+    for k in range(lo, hi):
+        i = k if use_all else idx[k]
+        s_ = S[i * sS]
+        x_ = xi[i * sX]
+        if op == OP_TRIAL:
             v = V0[i] + cD * D[i]
-            md, b, th, p, st = trial_state(tab, v, S[i * sS], xi[i * sX], beta[i], theta[i],
-                                           theta_r, theta_a)
+            if not np.isfinite(v):
+                return mx, i, FAIL_NONFINITE, 1
+            if not (v > 0.0):
+                return mx, i, FAIL_VOLUME, 1
+            _, _, _, p, st = trial_state(tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
             if st != 0:
-                nbad[c] += 1
+                return mx, i, FAIL_TABLE, 1
+            if not np.isfinite(p):
+                return mx, i, FAIL_NONFINITE, 1
+            P[i] = p
+        elif op == OP_COMMIT:
+            v = V0[i] + cD * D[i]
+            md, b, th, p, st = trial_state(tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            if st != 0:
+                nbad += 1
             V0[i] = v
             beta[i] = b
             theta[i] = th
             mode[i] = md
             P[i] = p
-    return nbad.sum()
+        elif op == OP_STIFFNESS:
+            v = V0[i]
+            dv = rel * v
+            _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
+            # One-sided only at the V_max edge of the table; a neighbour volume beyond
+            # the rupture gap means the bridge is at its rupture point: report it
+            # (with its index) so the caller can rupture it instead of shrinking steps.
+            if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
+                return mx, i, FAIL_TABLE, 1
+            up = abs(pp - P[i]) if st1 == 0 else 0.0
+            dn = abs(P[i] - pm) if st2 == 0 else 0.0
+            kk = max(up, dn) / dv
+            if model == 0:
+                kk *= _weight(C, sC, nb, bead_a[i], bead_b[i])
+            if not np.isfinite(kk):
+                return mx, i, FAIL_NONFINITE, 1
+            if kk > mx:
+                mx = kk
+        else:   # OP_INITIAL: the sliding bridge at theta_a
+            b, p, st = advancing_state(tab, V0[i], s_, x_, theta_a)
+            if st != 0 or not np.isfinite(p):
+                return mx, i, (FAIL_TABLE if st != 0 else FAIL_NONFINITE), 1
+            beta[i] = b
+            P[i] = p
+    return mx, first, fcode, nbad
+
+
+@pjit
+def general_ops(op, tab, idx, use_all, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P,
+                model, bead_a, bead_b, nb, C, rel):
+    """The general law's ``op`` (``OP_*``) on every bridge (``use_all``) or on the bridges ``idx``.
+
+    ``idx``: int64, increasing, so the first failure in chunk order is the lowest
+    failing bridge. Returns (maximum for OP_STIFFNESS, first failing bridge or
+    -1, code, number of failures).
+    """
+    m = V0.shape[0] if use_all else idx.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    sC = 1 if C.shape[0] > 1 else 0
+    nch, size = _nchunks(m)
+    part = np.zeros(nch)
+    bad = np.full(nch, -1, np.int64)
+    code = np.zeros(nch, np.int64)
+    cnt = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        part[c], bad[c], code[c], cnt[c] = _general_chunk(
+            op, tab, idx, use_all, c * size, min(m, (c + 1) * size), V0, D, cD, S, sS, xi, sX,
+            beta, theta, mode, theta_r, theta_a, P, model, bead_a, bead_b, nb, C, sC, rel)
+    i, cd = _first_bad(bad, code)
+    return part.max(), i, cd, cnt.sum()
+
+
+def _general(op, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P, idx=None, mode=_NOMODE,
+             model=1, bead_a=_NOINT, bead_b=_NOINT, nb=_NOINT, C=_NOF, rel=0.0):
+    use_all = idx is None
+    return general_ops(op, tab, _NOIDX if use_all else idx, use_all, V0, D, float(cD), S, xi, beta,
+                       theta, mode, float(theta_r), float(theta_a), P, int(model), bead_a, bead_b,
+                       nb, C, float(rel))
+
+
+#: measured compile time [s, one core] of the kernels a first set-up B run needs (docs/DESIGN.md)
+COMPILE_S = 60
+
+
+def kernels_cold() -> bool:
+    """True when the general-law kernel or a fast-law kernel is not in numba's cache yet."""
+    from pendular._jit import cache_is_cold
+
+    return cache_is_cold(general_ops, _fast_pressures, _fast_commit, _lattice_stage_trial)
+
+
+def trial_pressures(tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
+    """P[i] = trial pressure of bridge i at volume V0[i] + cD D[i] from its committed (beta, theta).
+
+    General law. Returns (first failing bridge or -1, failure code). P [gamma/R0], (n,).
+    """
+    _, bad, code, _ = _general(OP_TRIAL, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P)
+    return int(bad), int(code)
+
+
+def commit(tab, V0, D, cD, S, xi, beta, theta, mode, theta_r, theta_a, P):
+    """Accept a step: V0 += cD D, and the return-mapped (mode, beta, theta, P) at the new volume.
+
+    General law. Call only after :func:`trial_pressures` succeeded at the same
+    volumes (the trial is deterministic, so this cannot fail); returns the number
+    of failures (0).
+    """
+    return int(_general(OP_COMMIT, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P,
+                        mode=mode)[3])
+
+
+def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b, nb, C, rel):
+    """max_i w_i |dP/dV|_i over bridges, a bound on the spectral radius of the flux Jacobian.
+
+    |dP/dV| is the larger of the two one-sided difference quotients at V0 (step
+    rel V0), so a kink of the return mapping at the committed state (e.g. the
+    steeper pinned branch of an advancing bridge) is covered; at a table edge
+    only the side inside the table is used. w_i = sum of C_a n_a over the beads
+    of bridge i with n_a >= 2 (network; ``BridgeNetwork.spectral_weight``) or 1
+    (mean field). General law. Returns (value, first failing bridge or -1, code).
+    """
+    v, bad, code, _ = _general(OP_STIFFNESS, tab, V0, V0, 0.0, S, xi, beta, theta, theta_r, theta_a,
+                               P0, model=model, bead_a=bead_a, bead_b=bead_b, nb=nb, C=C, rel=rel)
+    return float(v), int(bad), int(code)
+
+
+def initial_states(tab, V, S, xi, theta, beta_out, P_out):
+    """Sliding bridges at contact angle theta [rad]: beta_out, P_out (n,); returns (bad, code)."""
+    _, bad, code, _ = _general(OP_INITIAL, tab, V, V, 0.0, S, xi, beta_out, beta_out, theta, theta,
+                               P_out)
+    return int(bad), int(code)
 
 
 @pjit
@@ -202,72 +331,6 @@ def stage(model, bead_a, bead_b, nb, C, P, Sigma, Pbar, CNc, Dprev, Dcur, F0, mu
     return _first_bad(bad, code)
 
 
-@jit
-def _weight(C, sC, nb, a, b):
-    """w_i = sum of C_a n_a over the two beads with n_a >= 2 (``BridgeNetwork.spectral_weight``)."""
-    wa = C[a * sC] * nb[a] if nb[a] > 1 else 0.0
-    wb = C[b * sC] * nb[b] if nb[b] > 1 else 0.0
-    return wa + wb
-
-
-@jit
-def _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta, theta, theta_r, theta_a, P0,
-                     bead_a, bead_b, nb, C, sC, rel):
-    """General-path stiffness of bridges lo..hi-1: (max_i w_i |dP/dV|_i, first failing or -1, code)."""
-    mx = 0.0
-    for i in range(lo, hi):
-        v = V0[i]
-        dv = rel * v
-        s_ = S[i * sS]
-        x_ = xi[i * sX]
-        _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-        _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-        # One-sided only at the V_max edge of the table; a neighbour volume beyond
-        # the rupture gap means the bridge is at its rupture point: report it
-        # (with its index) so the caller can rupture it instead of shrinking steps.
-        if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
-            return mx, i, FAIL_TABLE
-        up = abs(pp - P0[i]) if st1 == 0 else 0.0
-        dn = abs(P0[i] - pm) if st2 == 0 else 0.0
-        k = max(up, dn) / dv
-        if model == 0:
-            a = bead_a[i]
-            b = bead_b[i]
-            k *= _weight(C, sC, nb, a, b)
-        if not np.isfinite(k):
-            return mx, i, FAIL_NONFINITE
-        if k > mx:
-            mx = k
-    return mx, -1, FAIL_NONE
-
-
-@pjit
-def stiffness(model, tab, V0, S, xi, beta, theta, theta_r, theta_a, P0, bead_a, bead_b, nb, C, rel):
-    """max_i w_i |dP/dV|_i over bridges, a bound on the spectral radius of the flux Jacobian.
-
-    |dP/dV| is the larger of the two one-sided difference quotients at V0 (step
-    rel V0), so a kink of the return mapping at the committed state (e.g. the
-    steeper pinned branch of an advancing bridge) is covered; at a table edge
-    only the side inside the table is used. w_i = sum of C_a n_a over the beads
-    of bridge i with n_a >= 2 (network; ``BridgeNetwork.spectral_weight``) or 1
-    (mean field). Returns (value, first failing bridge or -1, code).
-    """
-    n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
-    sC = 1 if C.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    part = np.zeros(nch)
-    bad = np.full(nch, -1, np.int64)
-    code = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        part[c], bad[c], code[c] = _stiffness_chunk(model, tab, c * size, min(n, (c + 1) * size), V0,
-                                                    S, sS, xi, sX, beta, theta, theta_r, theta_a, P0,
-                                                    bead_a, bead_b, nb, C, sC, rel)
-    i, cd = _first_bad(bad, code)
-    return part.max(), i, cd
-
-
 @pjit
 def rkc_error_sq(V0, D, F0, F1, h, atol, rtol):
     """Sum over bridges of (est_i / (atol + rtol max(|y_n|, |y_n+1|)))^2, RKC2 error estimate.
@@ -292,182 +355,174 @@ def rkc_error_sq(V0, D, F0, F1, h, atol, rtol):
     return tot
 
 
-@pjit
-def initial_states(tab, V, S, xi, theta, beta_out, P_out):
-    """Sliding bridges at contact angle theta [rad]: beta_out, P_out (n,); returns (bad, code)."""
-    n = V.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    bad = np.full(nch, -1, np.int64)
-    code = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        for i in range(c * size, min(n, (c + 1) * size)):
-            b, p, st = advancing_state(tab, V[i], S[i * sS], xi[i * sX], theta)
-            if st != 0 or not np.isfinite(p):
-                bad[c] = i
-                code[c] = FAIL_TABLE if st != 0 else FAIL_NONFINITE
-                break
-            beta_out[i] = b
-            P_out[i] = p
-    return _first_bad(bad, code)
-
-
-# --- fast path (S = 0, xi = 1, one (theta_r, theta_a): bridge/fastpath.py) -------------------
-# Same kernels as above with the per-bridge trial taken from the resampled run tables ``ft``;
-# a bridge the fast path cannot handle (V outside (0, V_max]) goes through the general
-# trial_state on ``tab``, so failures and their codes are those of the general path.
+# --- the fast law (bridge/fastpath.py: S = 0 under Derjaguin scaling, one (theta_r, theta_a)) --
+# Vectorised loops over all bridges, then general_ops over the general-law bridges and the
+# chunks with a volume outside the fast law (so failures and their codes are the general
+# law's). ``xi`` as ``fastpath.xi_arg`` gives it: a float (uniform) or an (n,) array.
 
 
 @jit
-def _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
-    """General-path trial of every flagged chunk of ``size`` bridges: (first failing bridge or -1, code)."""
-    n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
-    nch = slow.shape[0]
-    bad = np.full(nch, -1, np.int64)
-    code = np.zeros(nch, np.int64)
-    for c in range(nch):
+def _redo_list(slow, size, n, gen):
+    """Increasing union of ``gen`` and the bridges of every chunk c (of ``size``) with slow[c] != 0."""
+    m = 0
+    for c in range(slow.shape[0]):
         if slow[c] != 0:
-            bad[c], code[c] = _trial_chunk(tab, c * size, min(n, (c + 1) * size), V0, D, cD,
-                                           S, sS, xi, sX, beta, theta, theta_r, theta_a, P)
-    return _first_bad(bad, code)
+            m += min(n, (c + 1) * size) - c * size
+    out = np.empty(m + gen.shape[0], np.int64)
+    k = 0
+    g = 0
+    for c in range(slow.shape[0]):
+        lo = c * size
+        hi = min(n, (c + 1) * size)
+        while g < gen.shape[0] and gen[g] < lo:
+            out[k] = gen[g]
+            k += 1
+            g += 1
+        if slow[c] != 0:
+            for i in range(lo, hi):
+                out[k] = i
+                k += 1
+            while g < gen.shape[0] and gen[g] < hi:
+                g += 1
+    while g < gen.shape[0]:
+        out[k] = gen[g]
+        k += 1
+        g += 1
+    return out[:k]
 
 
 @pjit
-def trial_pressures_fast(G, Tp, inv_hu, inv_hs, V_max, tab, V0, D, cD, S, xi, beta, theta, theta_r,
-                         theta_a, P):
-    """:func:`trial_pressures` through the fast path (its tables as ``fastpath.pressure_args``).
-
-    Returns (first failing bridge or -1, code).
-
-    The hot loop holds only the branch-free fast pressure (finite by construction:
-    finite tables, V clamped into (0, V_max]), so LLVM vectorises it; a second,
-    cheap pass counts per chunk the volumes outside the fast path's range (V <= 0,
-    NaN, V > V_max), and those chunks are redone by the general path, which also
-    reports the failure.
-    """
-    n = V0.shape[0]
-    nch, size = _nchunks(n)
-    for c in prange(nch):
-        for i in range(c * size, min(n, (c + 1) * size)):
-            P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, V0[i] + cD * D[i], beta[i])
-    slow = _outside_chunks(V0, D, cD, V_max, nch, size)
-    if not slow.any():
-        return -1, FAIL_NONE
-    return _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P)
-
-
-@pjit
-def _outside_chunks(V0, D, cD, V_max, nch, size):
-    """Per chunk of ``size`` bridges: number of volumes V0 + cD D the fast path cannot take."""
+def _outside_chunks(V0, D, cD, xi, V_max, nch, size):
+    """Per chunk of ``size`` bridges: number of volumes (V0 + cD D) / xi^3 the fast law cannot take."""
     n = V0.shape[0]
     slow = np.zeros(nch, np.int64)
     for c in prange(nch):
         f = 0
         for i in range(c * size, min(n, (c + 1) * size)):
-            f += outside(V0[i] + cD * D[i], V_max)
+            ix3, _ = unit_scale(xi, i)
+            f += outside((V0[i] + cD * D[i]) * ix3, V_max)
         slow[c] = f
     return slow
 
 
 @pjit
-def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V0, D, cD, S, xi,
-                beta, theta, mode, theta_r, theta_a, P):
-    """:func:`commit` through the fast path (its tables as ``fastpath.state_args``); returns 0.
+def _fast_pressures(G, Tp, inv_hu, inv_hs, V_max, V0, D, cD, xi, beta, P):
+    """P[i] = fast-law trial pressure at V0[i] + cD D[i] (no range check: see fast_pressure)."""
+    n = V0.shape[0]
+    nch, size = _nchunks(n)
+    for c in prange(nch):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            ix3, ix = unit_scale(xi, i)
+            P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, (V0[i] + cD * D[i]) * ix3, beta[i]) * ix
 
-    Chunks with a volume outside the fast path's range take the general trial
-    (as in :func:`trial_pressures_fast`, so both agree); the others run the
-    branch-free, vectorised :func:`fastpath.fast_state`.
+
+def trial_pressures_fast(G, Tp, inv_hu, inv_hs, V_max, tab, V0, D, cD, S, xi, beta, theta, theta_r,
+                         theta_a, P, gen=_NOIDX):
+    """:func:`trial_pressures` through the fast law (its tables as ``fastpath.pressure_args``).
+
+    ``gen``: the general-law bridges (``FastPath.gen``). Returns (first failing bridge or -1, code).
+
+    The hot loop holds only the branch-free fast pressure (finite by construction:
+    finite tables, V clamped into (0, V_max]), so LLVM vectorises it; a second,
+    cheap pass counts per chunk the volumes outside the fast law's range (V <= 0,
+    NaN, V > V_max), and those chunks and the general-law bridges are redone by
+    the general law, which also reports the failure.
     """
     n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
+    x = xi_arg(xi)
+    _fast_pressures(G, Tp, inv_hu, inv_hs, V_max, V0, D, float(cD), x, beta, P)
     nch, size = _nchunks(n)
-    slow = _outside_chunks(V0, D, cD, V_max, nch, size)
-    # the committed angles of chunks the general path must redo (rare), before the flat loop
-    # below overwrites them; a flat prange over all bridges is what LLVM vectorises (chunked
-    # loops with a per-chunk branch ran ~1.7x slower)
-    nslow = 0
-    for c in range(nch):
-        nslow += 1 if slow[c] != 0 else 0
-    keep_beta = np.empty(nslow * size)
-    keep_theta = np.empty(nslow * size)
-    m = 0
-    for c in range(nch):
-        if slow[c] != 0:
-            for i in range(c * size, min(n, (c + 1) * size)):
-                keep_beta[m * size + i - c * size] = beta[i]
-                keep_theta[m * size + i - c * size] = theta[i]
-            m += 1
-    for i in prange(n):
+    slow = _outside_chunks(V0, D, float(cD), x, V_max, nch, size)
+    if gen.shape[0] == 0 and not slow.any():
+        return -1, FAIL_NONE
+    idx = _redo_list(slow, size, n, gen)
+    _, bad, code, _ = _general(OP_TRIAL, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P,
+                               idx=idx)
+    return int(bad), int(code)
+
+
+@pjit
+def _fast_commit(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V0, D, cD, xi, beta, theta,
+                 mode, P):
+    # a flat prange over all bridges is what LLVM vectorises (chunked loops with a per-chunk
+    # branch ran ~1.7x slower)
+    for i in prange(V0.shape[0]):
         v = V0[i] + cD * D[i]
-        md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, v,
+        ix3, ix = unit_scale(xi, i)
+        md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, v * ix3,
                                   beta[i])
         V0[i] = v
         beta[i] = b
         theta[i] = th
         mode[i] = md
-        P[i] = p
-    nbad = 0
-    m = 0
-    for c in range(nch):
-        if slow[c] != 0:
-            for i in range(c * size, min(n, (c + 1) * size)):
-                md, b, th, p, st = trial_state(tab, V0[i], S[i * sS], xi[i * sX],
-                                               keep_beta[m * size + i - c * size],
-                                               keep_theta[m * size + i - c * size], theta_r, theta_a)
-                nbad += 1 if st != 0 else 0
-                beta[i] = b
-                theta[i] = th
-                mode[i] = md
-                P[i] = p
-            m += 1
-    return nbad
+        P[i] = p * ix
+
+
+def commit_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, tab, V0, D, cD, S, xi,
+                beta, theta, mode, theta_r, theta_a, P, gen=_NOIDX):
+    """:func:`commit` through the fast law (its tables as ``fastpath.state_args``); returns the failures.
+
+    The general-law bridges and the chunks with a volume outside the fast law's
+    range (as in :func:`trial_pressures_fast`, so both agree) are committed by the
+    general law from their old state, kept aside before the vectorised
+    :func:`fastpath.fast_state` loop overwrites it.
+    """
+    n = V0.shape[0]
+    x = xi_arg(xi)
+    nch, size = _nchunks(n)
+    slow = _outside_chunks(V0, D, float(cD), x, V_max, nch, size)
+    idx = _NOIDX if gen.shape[0] == 0 and not slow.any() else _redo_list(slow, size, n, gen)
+    keep = (V0[idx], beta[idx], theta[idx]) if idx.shape[0] else None
+    _fast_commit(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V0, D, float(cD), x, beta,
+                 theta, mode, P)
+    if keep is None:
+        return 0
+    V0[idx], beta[idx], theta[idx] = keep
+    return int(_general(OP_COMMIT, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P, idx=idx,
+                        mode=mode)[3])
 
 
 @pjit
-def project_sliding_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V, beta, theta,
-                         mode, P):
-    """Bridges with mode +1 / -1 (and V in (0, V_max]) take the fast path's sliding state at V.
-
-    beta_old = 0 / 10 rad lies beyond either bound, so :func:`fastpath.fast_state` returns
-    the advancing / receding bridge itself (mode unchanged).
-    """
+def _fast_project(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V, xi, beta, theta, mode,
+                  P):
     for i in prange(V.shape[0]):
-        v = V[i]
+        ix3, ix = unit_scale(xi, i)
+        v = V[i] * ix3
         if mode[i] != 0 and v > 0.0 and v <= V_max:
             md, b, th, p = fast_state(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, v,
                                       0.0 if mode[i] > 0 else 10.0)
             beta[i] = b
             theta[i] = th
             mode[i] = md
-            P[i] = p
+            P[i] = p * ix
+
+
+def project_sliding_fast(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V, beta, theta,
+                         mode, P, xi=_NOF + 1.0, gen=_NOIDX):
+    """Fast-law bridges with mode +1 / -1 (and V / xi^3 in (0, V_max]) take its sliding state at V.
+
+    beta_old = 0 / 10 rad lies beyond either bound, so :func:`fastpath.fast_state` returns
+    the advancing / receding bridge itself (mode unchanged). The general-law bridges
+    ``gen`` are left as they are.
+    """
+    keep = (beta[gen], theta[gen], mode[gen], P[gen]) if gen.shape[0] else None
+    _fast_project(G, Tp, Tt, inv_hu, inv_hs, V_max, ft_theta_r, ft_theta_a, V, xi_arg(xi), beta,
+                  theta, mode, P)
+    if keep is not None:
+        beta[gen], theta[gen], mode[gen], P[gen] = keep
 
 
 _BLOCK = 512
 
 
 @pjit
-def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, theta, theta_r,
-                   theta_a, P0, bead_a, bead_b, nb, C, rel):
-    """:func:`stiffness` through the fast path (tables as ``fastpath.pressure_args``).
-
-    Same bound; the three trial pressures per bridge (V0 and V0 (1 +- rel), the
-    centre from the same fast trial so that a table-error-sized offset of P0 is
-    not divided by dV) come from the vectorised :func:`fastpath.fast_pressure`,
-    written per block of bridges to a small buffer whose maximum is then taken
-    (a reduction inside the loop stops LLVM from vectorising it). Chunks with a
-    volume outside the fast path's range use the general path.
-    Returns (value, first failing bridge or -1, code).
-    """
+def _fast_stiffness(G, Tp, inv_hu, inv_hs, V_max, model, V0, xi, beta, bead_a, bead_b, nb, C, rel,
+                    slow, size, gen):
+    """Fast-law part of :func:`stiffness_fast`: (max, first failing or -1, code) over the chunks
+    with slow[c] == 0, the general-law bridges ``gen`` left out."""
     n = V0.shape[0]
-    sS = 1 if S.shape[0] > 1 else 0
-    sX = 1 if xi.shape[0] > 1 else 0
     sC = 1 if C.shape[0] > 1 else 0
-    nch, size = _nchunks(n)
-    slow = _outside_chunks(V0, V0, rel, V_max, nch, size)   # V0 (1 + rel) <= V_max
+    nch = slow.shape[0]
     part = np.zeros(nch)
     bad = np.full(nch, -1, np.int64)
     code = np.zeros(nch, np.int64)
@@ -475,28 +530,28 @@ def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, th
         lo = c * size
         hi = min(n, (c + 1) * size)
         if slow[c] != 0:
-            part[c], bad[c], code[c] = _stiffness_chunk(model, tab, lo, hi, V0, S, sS, xi, sX, beta,
-                                                        theta, theta_r, theta_a, P0, bead_a, bead_b,
-                                                        nb, C, sC, rel)
             continue
+        g = np.searchsorted(gen, lo)
         buf = np.empty(_BLOCK)
         mx = 0.0
         for b0 in range(lo, hi, _BLOCK):
             m = min(_BLOCK, hi - b0)
             for j in range(m):
                 i = b0 + j
+                ix3, ix = unit_scale(xi, i)
                 v = V0[i]
                 dv = rel * v
                 bo = beta[i]
-                pp = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v + dv, bo)
-                pm = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v - dv, bo)
-                p0 = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v, bo)
-                buf[j] = max(abs(pp - p0), abs(p0 - pm)) / dv
+                pp = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, (v + dv) * ix3, bo)
+                pm = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, (v - dv) * ix3, bo)
+                p0 = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, v * ix3, bo)
+                buf[j] = max(abs(pp - p0), abs(p0 - pm)) * ix / dv
             if model == 0:
                 for j in range(m):
-                    a = bead_a[b0 + j]
-                    b = bead_b[b0 + j]
-                    buf[j] *= _weight(C, sC, nb, a, b)
+                    buf[j] *= _weight(C, sC, nb, bead_a[b0 + j], bead_b[b0 + j])
+            while g < gen.shape[0] and gen[g] < b0 + m:
+                buf[gen[g] - b0] = 0.0
+                g += 1
             for j in range(m):
                 k = buf[j]
                 if not np.isfinite(k) and bad[c] < 0:
@@ -507,6 +562,35 @@ def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, th
         part[c] = mx
     i, cd = _first_bad(bad, code)
     return part.max(), i, cd
+
+
+def stiffness_fast(G, Tp, inv_hu, inv_hs, V_max, model, tab, V0, S, xi, beta, theta, theta_r,
+                   theta_a, P0, bead_a, bead_b, nb, C, rel, gen=_NOIDX):
+    """:func:`stiffness` through the fast law (tables as ``fastpath.pressure_args``).
+
+    Same bound; the three trial pressures per bridge (V0 and V0 (1 +- rel), the
+    centre from the same fast trial so that a table-error-sized offset of P0 is
+    not divided by dV) come from the vectorised :func:`fastpath.fast_pressure`,
+    written per block of bridges to a small buffer whose maximum is then taken
+    (a reduction inside the loop stops LLVM from vectorising it). The general-law
+    bridges and the chunks with a volume outside the fast law's range use the
+    general law. Returns (value, first failing bridge or -1, code).
+    """
+    n = V0.shape[0]
+    x = xi_arg(xi)
+    nch, size = _nchunks(n)
+    slow = _outside_chunks(V0, V0, float(rel), x, V_max, nch, size)   # V0 (1 + rel) <= V_max
+    v, bad, code = _fast_stiffness(G, Tp, inv_hu, inv_hs, V_max, int(model), V0, x, beta, bead_a,
+                                   bead_b, nb, C, float(rel), slow, size, gen)
+    if gen.shape[0] == 0 and not slow.any():
+        return float(v), int(bad), int(code)
+    idx = _redo_list(slow, size, n, gen)
+    vg, bg, cg, _ = _general(OP_STIFFNESS, tab, V0, V0, 0.0, S, xi, beta, theta, theta_r, theta_a,
+                             P0, idx=idx, model=model, bead_a=bead_a, bead_b=bead_b, nb=nb, C=C,
+                             rel=rel)
+    if bg >= 0 and (bad < 0 or bg < bad):
+        bad, code = bg, cg
+    return float(max(v, vg)), int(bad), int(code)
 
 
 # --- implicit cubic lattice (network.CubicLattice), uniform conductance C -------------------
@@ -593,18 +677,10 @@ def lattice_rhs(L, C, P, Sigma, F):
 
 
 @pjit
-def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta, theta_r, theta_a,
-                        P, Sigma, Dprev, Dcur, F0, mu, nu, mut, gt, h):
-    """RKC stage and the next trial pressures in one pass over the lattice bridges.
-
-    Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), F(P) from the pressures P and
-    bead sums Sigma of the previous stage (as :func:`stage`), then P <- trial
-    pressure at V0 + Dcur (as :func:`trial_pressures_fast`): one read of the bridge
-    arrays instead of two. A z row with a volume outside the fast path, a
-    non-finite increment included, is redone by the general path (which reports
-    the failure).
-    Returns (first failing bridge or -1, code).
-    """
+def _lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev, Dcur, F0, mu,
+                         nu, mut, gt, h):
+    """The vectorised part of :func:`lattice_stage_trial`: per z row, the number of new volumes
+    outside the fast law (those rows are redone by the general law)."""
     L2 = L * L
     slow = np.zeros(L2, np.int64)
     for r in prange(L2):
@@ -629,7 +705,26 @@ def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta
         slow[r] = out
         for i in range(3 * row, 3 * row + 3 * L):
             P[i] = fast_pressure(G, Tp, inv_hu, inv_hs, V_max, V0[i] + Dcur[i], beta[i])
+    return slow
+
+
+def lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, tab, L, C, V0, beta, theta, theta_r, theta_a,
+                        P, Sigma, Dprev, Dcur, F0, mu, nu, mut, gt, h):
+    """RKC stage and the next trial pressures in one pass over the lattice bridges.
+
+    Dcur <- mu Dprev + nu Dcur + h (mut F(P) + gt F0), F(P) from the pressures P and
+    bead sums Sigma of the previous stage (as :func:`stage`), then P <- trial
+    pressure at V0 + Dcur (as :func:`trial_pressures_fast`): one read of the bridge
+    arrays instead of two. A z row with a volume outside the fast path, a
+    non-finite increment included, is redone by the general path (which reports
+    the failure).
+    Returns (first failing bridge or -1, code).
+    """
+    slow = _lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, int(L), float(C), V0, beta, P, Sigma,
+                                Dprev, Dcur, F0, float(mu), float(nu), float(mut), float(gt), float(h))
     if not slow.any():
         return -1, FAIL_NONE
-    return _redo_chunks(slow, 3 * L, tab, V0, Dcur, 1.0, np.zeros(1), np.ones(1), beta, theta,
-                        theta_r, theta_a, P)
+    idx = _redo_list(slow, 3 * L, V0.shape[0], _NOIDX)
+    _, bad, code, _ = _general(OP_TRIAL, tab, V0, Dcur, 1.0, _S0, _XI1, beta, theta, theta_r, theta_a,
+                               P, idx=idx)
+    return int(bad), int(code)

@@ -1,9 +1,14 @@
-"""Per-run fast path of the hysteresis trial for touching equal beads (S = 0, xi = 1).
+"""Per-run fast path of the hysteresis trial for touching beads (S = 0, any Derjaguin xi).
 
-For a run whose bridges all have S = 0, xi = 1 and one pair (theta_r, theta_a)
-(set-up B), the return mapping of :func:`pendular.hysteresis.trial_state`
-needs only three functions of the volume, all resampled once per run from the
-bridge table (``bridge.tables``) onto a uniform grid in u = V^(1/4):
+For the bridges of a run with S = 0 and one pair (theta_r, theta_a) (set-up B,
+and the contacts of any packing), the return mapping of
+:func:`pendular.hysteresis.trial_state` needs only three functions of the
+volume, all resampled once per run from the bridge table (``bridge.tables``)
+onto a uniform grid in u = V^(1/4). Unequal beads enter through Derjaguin
+scaling (``bridge.scaling``): at S = 0 the bridge of xi is the unit-sphere
+bridge at V / xi^3 with P / xi and the same angles, so one set of tables serves
+every xi (the *fast law*); bridges with S > 0 keep the general table law
+(``FastPath.gen``, their indices):
 
 - sliding at theta_a and theta_r: g = beta/u and p_hat = P sqrt(2V/pi)
   (1-D, ``G[i] = (g_a, p_a, g_r, p_r)``);
@@ -46,13 +51,14 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba import prange
+from numba import prange, types as nbtypes
+from numba.extending import overload
 
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.errors import DomainError, check_range
 
-__all__ = ["FastPath", "build_fast_path", "eligible", "fast_trial", "fast_pressure", "fast_state",
+__all__ = ["FastPath", "build_fast_path", "eligible", "general_law_bridges", "partition", "xi_arg", "fast_trial", "fast_pressure", "fast_state",
            "outside", "pressure_args", "state_args",
            "fast_trial_np", "FAST_OK", "FAST_OUTSIDE"]
 
@@ -83,14 +89,31 @@ class FastPath(NamedTuple):
     G: np.ndarray
     Tp: np.ndarray
     Tt: np.ndarray
+    #: int64 indices, increasing, of the bridges that take the general law (S > 0); set by
+    #: :func:`partition` for a network, empty for the tables alone
+    gen: np.ndarray = np.zeros(0, np.int64)
+    #: the network's Derjaguin factors, (1,) or (n,) (set by :func:`partition`; for project_sliding)
+    xi: np.ndarray = np.ones(1)
 
 
 def eligible(net, theta_r, theta_a, tab) -> bool:
-    """True when every bridge has S = 0 and xi = 1 and [theta_r, theta_a] lies in the table."""
+    """True when some bridge has S = 0 (any xi) and [theta_r, theta_a] lies in the table."""
     S = np.asarray(net.S)
-    xi = np.asarray(net.xi)
-    return (bool(np.all(S == 0.0)) and bool(np.all(xi == 1.0))
-            and tab.t0 <= theta_r <= theta_a <= tab.t_max)
+    return bool(np.any(S == 0.0)) and tab.t0 <= theta_r <= theta_a <= tab.t_max
+
+
+def general_law_bridges(net) -> np.ndarray:
+    """Indices (int64, increasing) of the bridges with S != 0: those keep the general law."""
+    S = np.asarray(net.S)
+    if S.shape[0] == 1:
+        return np.zeros(0, np.int64) if S[0] == 0.0 else np.arange(net.n_bridges, dtype=np.int64)
+    return np.flatnonzero(S != 0.0).astype(np.int64)
+
+
+def partition(ft: "FastPath", net) -> "FastPath":
+    """``ft`` with the general-law bridges ``gen`` and the factors ``xi`` of ``net`` (once per run)."""
+    return ft._replace(gen=general_law_bridges(net),
+                       xi=np.ascontiguousarray(np.asarray(net.xi, dtype=np.float64)))
 
 
 @jit
@@ -305,6 +328,33 @@ def fast_trial(ft, V, beta_old):
     mode, beta, th, P = fast_state(ft.G, ft.Tp, ft.Tt, 1.0 / ft.h_u, 1.0 / ft.h_s, ft.V_max,
                                    ft.theta_r, ft.theta_a, V, beta_old)
     return mode, beta, th, P, FAST_OK
+
+
+def xi_arg(xi):
+    """The Derjaguin factors as the fast-law kernels take them: a float when uniform ((1,)), else (n,)."""
+    xi = np.asarray(xi, dtype=np.float64)
+    return float(xi[0]) if xi.shape[0] == 1 else xi
+
+
+def unit_scale(xi, i):
+    """(1 / xi^3, 1 / xi) of bridge i, xi a float (uniform) or an (n,) array (numba only)."""
+    raise NotImplementedError("numba-only (overloaded below)")
+
+
+@overload(unit_scale, jit_options={"cache": True}, inline="always")
+def _unit_scale_nb(xi, i):
+    # one kernel source for both: a float xi makes the factors loop invariants (hoisted), so
+    # the uniform case (lattices) streams no xi array; xi = 1 gives factors 1.0 exactly
+    # (V * 1.0 and P * 1.0 are bit-identical to the unscaled law)
+    if isinstance(xi, nbtypes.Array):
+        def impl(xi, i):
+            x = xi[i]
+            return 1.0 / (x * x * x), 1.0 / x
+        return impl
+
+    def impl_u(xi, i):
+        return 1.0 / (xi * xi * xi), 1.0 / xi
+    return impl_u
 
 
 def _cell_np(x, h, n):

@@ -138,9 +138,15 @@ def test_eligibility(tab):
     assert NumbaBackend(fast_path=False).fast_path(tab, lattice, p) is None
     a, b = lattice.bead_a, lattice.bead_b
     gap = make_network(a, b, lattice.n_beads, S=0.01, box=np.ones(3) * 3, periodic=(True,) * 3)
-    assert be.fast_path(tab, gap, p) is None
+    assert be.fast_path(tab, gap, p) is None          # no touching bridge: no fast law
+    # unequal touching beads take the fast law under Derjaguin scaling; gap bridges do not
     unequal = make_network(a, b, lattice.n_beads, xi=0.9, box=np.ones(3) * 3, periodic=(True,) * 3)
-    assert be.fast_path(tab, unequal, p) is None
+    f = be.fast_path(tab, unequal, p)
+    assert f is not None and f.gen.size == 0 and np.array_equal(f.xi, [0.9])
+    S = np.where(np.arange(lattice.n_bridges) % 3 == 1, 0.02, 0.0)
+    mixed = make_network(a, b, lattice.n_beads, S=S, box=np.ones(3) * 3, periodic=(True,) * 3)
+    f = be.fast_path(tab, mixed, p)
+    assert f is not None and np.array_equal(f.gen, np.flatnonzero(np.asarray(mixed.S) > 0))
 
 
 @pytest.mark.parametrize("integrator", ["rkc", "euler"])
