@@ -2,6 +2,12 @@
 
     python benchmarks/bench_transport.py [--L 100] [--tts-L 50] [--tts-wall 300] [--threads N]
                                          [--integrators rkc,euler] [--reference]
+    python benchmarks/bench_transport.py --tile-packing DUMP NX NY OUT.csv
+
+The second form writes a big packing for ``pendular bench --packing``: the
+(x, y)-periodic packing DUMP (e.g. tests/data/liggghts_pour.dump) repeated NX x NY
+times side by side (13 x 13 of the test pour: 371,800 beads, 1.07e6 bridges;
+each bridge its own xi, the contacts at S = 0).
 
 Prints: bridge-steps per second of one full flux evaluation (hysteresis trial
 with table lookups + bead sums + fused RKC stage) on the L^3 lattice, bytes per
@@ -21,7 +27,30 @@ from pendular.bridge.tables import get_table
 from pendular.transport import bench, time_to_solution
 
 
+def tile_packing(src, nx, ny, out):
+    """Write the packing ``src`` repeated nx x ny times along its periodic x, y axes (CSV, R0)."""
+    import numpy as np
+
+    from pendular.io.packings import Packing, read_packing, write_csv
+
+    pk = read_packing(src)
+    if not (pk.periodic[0] and pk.periodic[1]):
+        raise SystemExit(f"{src}: x and y must be periodic to tile it")
+    shifts = np.array([(i * pk.box[0], j * pk.box[1], 0.0) for i in range(nx) for j in range(ny)])
+    centres = (pk.centres[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+    radii = np.tile(pk.radii, nx * ny)
+    box = np.array([nx * pk.box[0], ny * pk.box[1], pk.box[2]])
+    write_csv(Packing(centres, radii, box, pk.periodic), out)
+    return radii.size
+
+
 def main():
+    import sys
+
+    if len(sys.argv) == 6 and sys.argv[1] == "--tile-packing":
+        n = tile_packing(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5])
+        print(f"wrote {sys.argv[5]}: {n} beads")
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("--L", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3)

@@ -276,6 +276,17 @@ def diffusion_line(D_e: float, tau_e: float) -> str:
     return f"D_e = {D_e:.6g} R0^2/T0, tau_e = {tau_e:.6g} T0"
 
 
+def _compile_notice(cfg, log: Log) -> None:
+    """One log line before a run whose numba kernels are not in numba's cache yet (a first run)."""
+    if getattr(getattr(cfg, "runtime", None), "backend", "numba") != "numba":
+        return
+    from pendular.backends.numba_kernels import COMPILE_S, kernels_cold
+
+    if kernels_cold():
+        log(f"pendular: compiling the numba kernels once for this install (about {COMPILE_S} s on "
+            "one core; later runs load them from numba's cache)...")
+
+
 def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
                restart_source: str | None = None) -> Results:
     """Run ``cfg`` (or continue the checkpoint ``restart``, a path or a loaded Checkpoint) and write the results.
@@ -291,6 +302,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
         check_output_writable(cfg.output.path)
     if cfg.output.checkpoint:
         check_output_writable(cfg.output.checkpoint, "output.checkpoint")
+    _compile_notice(cfg, log)
     if restart is not None:
         sim, cfg = simulation_from_checkpoint(restart, cfg, log=log, source=restart_source)
         if cfg.integrator.t_end < sim.state.t:
@@ -386,11 +398,21 @@ def run_sweep(base, dtheta_deg: Sequence[float], models: Sequence[str], out_dir:
 
 
 def bench(*, L: int = 100, repeats: int = 5, threads: int | None = None, integrator: str = "rkc",
-          backend: str = "numba") -> dict[str, Any]:
-    """The engine's throughput benchmark on the L^3 lattice (``pendular.transport.bench``)."""
+          backend: str = "numba", packing: str | os.PathLike | None = None,
+          bridge_gap: float = 0.0) -> dict[str, Any]:
+    """The engine's throughput benchmark on the L^3 lattice (``pendular.transport.bench``).
+
+    With ``packing`` (a packing file): the same figures on its bridge network
+    (``bridge_gap`` [R0]) and, measured in the same call, on the lattice of similar
+    bridge count (``transport.bench.bench_packing``; L then follows from the packing).
+    """
     from pendular.transport import bench as engine_bench
     from pendular.transport import get_integrator
 
     get_integrator(integrator)
-    return dict(engine_bench(L, repeats=repeats, integrator=integrator, backend=backend, threads=threads))
+    if packing is not None:
+        from pendular.transport.bench import bench_packing
 
+        return dict(bench_packing(packing, bridge_gap=bridge_gap, repeats=repeats, integrator=integrator,
+                                  backend=backend, threads=threads))
+    return dict(engine_bench(L, repeats=repeats, integrator=integrator, backend=backend, threads=threads))

@@ -252,6 +252,11 @@ def _check_plottable(ds, path: str) -> None:
 
 @click.command("bench")
 @click.option("--L", "L", type=int, default=100, show_default=True, help="Beads per side (3 L^3 bridges).")
+@click.option("--packing", type=click.Path(dir_okay=False), default=None,
+              help="Packing file (CSV, LAMMPS/LIGGGHTS dump, bed): bench its bridge network, and the "
+                   "lattice of similar bridge count in the same call (ratio_to_lattice).")
+@click.option("--bridge-gap", type=float, default=0.0, show_default=True,
+              help="With --packing: largest surface gap that carries a bridge [R0].")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed repetitions of the step.")
 @click.option("--threads", type=int, default=None, help="Numba threads.")
 @click.option("--integrator", default="rkc", show_default=True, help="Integrator whose stage is timed.")
@@ -259,20 +264,25 @@ def _check_plottable(ds, path: str) -> None:
               help="Kernel backend.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_user_errors
-def bench(L, repeats, threads, integrator, backend, as_json) -> None:
+def bench(L, packing, bridge_gap, repeats, threads, integrator, backend, as_json) -> None:
     """Throughput of the network right-hand side + hysteresis update (bridge-steps/s).
 
     One bridge-step = one bridge through a full flux evaluation (hysteresis
     trial with table lookups, bead sums, stage update). Also bytes per bridge.
+    With --packing, initial volumes exponential with mean 0.02 R0^3, theta_r =
+    7 deg, theta_a = 32 deg, as on the lattice.
     """
     from pendular import runs
 
-    res = runs.bench(L=L, repeats=repeats, threads=threads, integrator=integrator, backend=backend)
+    if packing is not None and not Path(packing).is_file():
+        raise click.BadParameter(f"{packing!r} is not a file", param_hint="--packing")
+    res = runs.bench(L=L, repeats=repeats, threads=threads, integrator=integrator, backend=backend,
+                     packing=packing, bridge_gap=bridge_gap)
     if as_json:
         _echo_json(res)
     else:
         for k, v in res.items():
-            click.echo(f"{k:22s} {v}")
+            click.echo(f"{k:26s} {v}")
 
 
 def register(group: click.Group) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from pendular.errors import check_range
 
-__all__ = ["bench", "time_to_solution"]
+__all__ = ["bench", "bench_packing", "time_to_solution"]
 
 
 def _work_bytes(net, integrator):
@@ -33,13 +33,90 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
     compile_s (first call, from the numba cache if warm), setup_s, threads, fast_path (whether
     the S = 0 fast trial of ``bridge.fastpath`` ran; ``fast_path=False`` forces the general path).
     """
+    from pendular.network import cubic_lattice
+
+    check_range("L", L, 3, 2000)
+    t0 = time.perf_counter()
+    net = cubic_lattice(int(L))
+    out = _measure(net, time.perf_counter() - t0, repeats=repeats, integrator=integrator,
+                   table=table, theta_r_deg=theta_r_deg, theta_a_deg=theta_a_deg,
+                   mean_volume=mean_volume, seed=seed, backend=backend, threads=threads,
+                   fast_path=fast_path)
+    return {"L": int(L), **out}
+
+
+def bench_packing(path, *, bridge_gap=0.0, repeats=5, integrator="rkc", table=None,
+                  theta_r_deg=7.0, theta_a_deg=32.0, mean_volume=0.02, seed=1, backend="numba",
+                  threads=None, fast_path=True, lattice=True) -> dict:
+    """:func:`bench` on the bridge network of a packing file, and on a lattice of similar size.
+
+    The packing is read by :func:`pendular.io.packings.read_packing` (lengths in R0 =
+    the largest radius) and bridged by :func:`pendular.network.network_from_packing`
+    (``bridge_gap`` [R0]; each bridge its own S and xi). Same keys as :func:`bench`
+    (``L``: the comparison lattice's), plus packing (the path), n_beads,
+    fraction_fast_law (bridges on the S = 0 fast law; the others take the general
+    law), and, with ``lattice``, lattice_bridge_steps_per_s of the L^3 lattice with
+    3 L^3 closest to the packing's bridge count, measured in the same call, and
+    ratio_to_lattice = bridge_steps_per_s / lattice_bridge_steps_per_s. Gap bridges
+    whose drawn volume cannot span their gap (beyond the rupture gap at theta_a) are left
+    out, as a run ruptures them first (counted in n_beyond_rupture).
+    """
+    from pendular.io.packings import read_packing
+    from pendular.network import network_from_packing
+
+    if table is None:
+        from pendular.bridge.tables import get_table
+        table = get_table(progress=False)
+    t0 = time.perf_counter()
+    net = network_from_packing(read_packing(path), bridge_gap=bridge_gap)
+    setup = time.perf_counter() - t0
+    kw = dict(repeats=repeats, integrator=integrator, table=table, theta_r_deg=theta_r_deg,
+              theta_a_deg=theta_a_deg, mean_volume=mean_volume, seed=seed, backend=backend,
+              threads=threads, fast_path=fast_path)
+    net, V, n_out = _existing_bridges(net, table, mean_volume, seed, math.radians(theta_a_deg))
+    out = _measure(net, setup, volumes=V, **kw)
+    S = np.asarray(net.S)
+    n_fast = (net.n_bridges if S[0] == 0.0 else 0) if S.shape[0] == 1 else int(np.sum(S == 0.0))
+    L = max(3, int(round((net.n_bridges / 3.0) ** (1.0 / 3.0))))
+    res = {"L": L, **out, "packing": str(path), "n_beads": int(net.n_beads), "n_beyond_rupture": n_out,
+           "fraction_fast_law": (n_fast / net.n_bridges if out["fast_path"] else 0.0)}
+    if lattice:
+        lat = bench(L, **kw)
+        res["lattice_bridge_steps_per_s"] = lat["bridge_steps_per_s"]
+        res["ratio_to_lattice"] = out["bridge_steps_per_s"] / lat["bridge_steps_per_s"]
+    return res
+
+
+def _existing_bridges(net, table, mean_volume, seed, theta_a):
+    """(network, volumes, count): the exponential draw, without the gap bridges beyond rupture."""
+    from pendular.hysteresis import advancing_state
+    from pendular.network.core import make_network
+
+    rng = np.random.Generator(np.random.PCG64(seed))
+    V = rng.exponential(float(mean_volume), net.n_bridges)
+    V[V <= 0.0] = float(mean_volume)
+    S = np.broadcast_to(np.asarray(net.S), (net.n_bridges,))
+    xi = np.broadcast_to(np.asarray(net.xi), (net.n_bridges,))
+    keep = np.ones(net.n_bridges, bool)
+    for i in np.flatnonzero(S > 0.0):
+        keep[i] = advancing_state(table, V[i], S[i], xi[i], theta_a)[2] == 0
+    if keep.all():
+        return net, V, 0
+    C = np.asarray(net.conductance)
+    sub = make_network(net.bead_a[keep], net.bead_b[keep], net.n_beads, S=S[keep], xi=xi[keep],
+                       conductance=C if C.shape[0] > 1 else float(C[0]), box=net.box,
+                       periodic=net.periodic)
+    return sub, V[keep], int((~keep).sum())
+
+
+def _measure(net, setup_s, *, repeats, integrator, table, theta_r_deg, theta_a_deg, mean_volume,
+             seed, backend, threads, fast_path, volumes=None) -> dict:
+    """The figures of :func:`bench` on the network ``net`` (a lattice or any BridgeNetwork)."""
     import numba
 
-    from pendular.network import cubic_lattice
     from pendular.transport.integrators import TransportProblem, get_integrator
     from pendular.transport.state import TransportParams, initial_state
 
-    check_range("L", L, 3, 2000)
     check_range("repeats", repeats, 1, 1e6)
     if table is None:
         from pendular.bridge.tables import get_table
@@ -49,10 +126,12 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
         numba.set_num_threads(int(threads))
     try:
         t0 = time.perf_counter()
-        net = cubic_lattice(int(L))
         params = TransportParams(theta_r=math.radians(theta_r_deg), theta_a=math.radians(theta_a_deg))
-        st = initial_state(net, table, params, mean_volume=mean_volume, seed=seed, backend=backend)
-        setup_s = time.perf_counter() - t0
+        if volumes is None:
+            st = initial_state(net, table, params, mean_volume=mean_volume, seed=seed, backend=backend)
+        else:
+            st = initial_state(net, table, params, volumes=volumes, backend=backend)
+        setup_s += time.perf_counter() - t0
         if backend == "numba":
             from pendular.backends.numba_backend import NumbaBackend
             backend = NumbaBackend(fast_path=fast_path)
@@ -102,7 +181,7 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
             walls_t.append(time.perf_counter() - t1)
         w_t = float(np.median(walls_t))
         n = net.n_bridges
-        return {"L": int(L), "n_bridges": n, "integrator": integrator,
+        return {"n_bridges": n, "integrator": integrator,
                 "bridge_steps_per_s": n / w, "seconds_per_evaluation": w,
                 "transport_only_bridge_steps_per_s": n / w_t,
                 "bytes_per_bridge": bytes_total / n,
