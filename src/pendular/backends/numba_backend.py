@@ -7,6 +7,7 @@ import numpy as np
 from pendular.backends import numba_kernels as k
 from pendular.bridge.fastpath import pressure_args, state_args
 
+_LAST_TABLES: dict = {}    # (id(tab), theta_r, theta_a) -> (tab, FastPath): the last one built
 _NONE = np.zeros(1, np.int32)      # stand-in incidence for kernels that ignore it (mean field)
 
 
@@ -47,8 +48,14 @@ class NumbaBackend:
 
         if not self.use_fast_path or not fastpath.eligible(net, params.theta_r, params.theta_a, tab):
             return None
-        ft = fastpath.build_fast_path(tab, float(params.theta_r), float(params.theta_a))
-        return fastpath.partition(ft, net)
+        key = (id(tab), float(params.theta_r), float(params.theta_a))
+        hit = _LAST_TABLES.get(key)
+        if hit is None or hit[0] is not tab:
+            # a run on a packing rebuilds its problem after each rupture: resample only once
+            hit = (tab, fastpath.build_fast_path(tab, key[1], key[2]))
+            _LAST_TABLES.clear()
+            _LAST_TABLES[key] = hit
+        return fastpath.partition(hit[1], net)
 
     def trial_pressures(self, tab, net, V0, D, cD, beta, theta, theta_r, theta_a, P, fast=None):
         """P (n,) = trial pressure at V0 + cD D from committed (beta, theta); returns (bad, code).

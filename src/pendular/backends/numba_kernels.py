@@ -38,7 +38,6 @@ from numba import prange
 from pendular._jit import jit, pjit
 from pendular.bridge import tables as _t
 from pendular.bridge.fastpath import fast_pressure, fast_state, outside, unit_scale, xi_arg
-from pendular.hysteresis import advancing_state
 from pendular.hysteresis import trial_state as reference_trial_state
 
 from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
@@ -98,50 +97,77 @@ def _general_chunk(op, tab, idx, use_all, lo, hi, V0, D, cD, S, sS, xi, sX, beta
 
     Returns (maximum for OP_STIFFNESS, first failing bridge or -1, code, number of
     failures). Trial and stiffness stop at the first failure of the chunk; commit
-    and initial states go on and count.
+    and initial states go on and count (initial states stop too).
+
+    Every op goes through the one call of ``trial_state`` below (LLVM may inline a
+    callee at each call site, so each site can cost a copy of the solver path): the
+    stiffness evaluates its two neighbour volumes in a loop, and the initial
+    sliding bridge at theta_a is the return mapping from beta_old = 0 with
+    theta_r = theta_a (beta(V, S, theta_a) > 0 = beta_old: advancing, the same
+    sliding lookup as ``hysteresis.advancing_state``).
     """
     mx = 0.0
     nbad = 0
-    first = -1
-    fcode = FAIL_NONE
     for k in range(lo, hi):
         i = k if use_all else idx[k]
         s_ = S[i * sS]
         x_ = xi[i * sX]
+        v = V0[i]
+        dv = 0.0
+        ne = 1
+        bo = 0.0
+        to = theta_a
+        tr = theta_a
+        if op == OP_TRIAL or op == OP_COMMIT:
+            v = V0[i] + cD * D[i]
+            if op == OP_TRIAL:
+                if not np.isfinite(v):
+                    return mx, i, FAIL_NONFINITE, 1
+                if not (v > 0.0):
+                    return mx, i, FAIL_VOLUME, 1
+        elif op == OP_STIFFNESS:
+            dv = rel * v
+            ne = 2
+        if op != OP_INITIAL:
+            bo = beta[i]
+            to = theta[i]
+            tr = theta_r
+        md = 0
+        b = 0.0
+        th = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        st1 = 0
+        st2 = 0
+        for e in range(ne):
+            ve = v + dv if e == 0 else v - dv
+            md_, b_, th_, p_, st_ = trial_state(tab, ve, s_, x_, bo, to, tr, theta_a)
+            if e == 0:
+                md, b, th, p1, st1 = md_, b_, th_, p_, st_
+            else:
+                p2, st2 = p_, st_
         if op == OP_TRIAL:
-            v = V0[i] + cD * D[i]
-            if not np.isfinite(v):
-                return mx, i, FAIL_NONFINITE, 1
-            if not (v > 0.0):
-                return mx, i, FAIL_VOLUME, 1
-            _, _, _, p, st = trial_state(tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            if st != 0:
+            if st1 != 0:
                 return mx, i, FAIL_TABLE, 1
-            if not np.isfinite(p):
+            if not np.isfinite(p1):
                 return mx, i, FAIL_NONFINITE, 1
-            P[i] = p
+            P[i] = p1
         elif op == OP_COMMIT:
-            v = V0[i] + cD * D[i]
-            md, b, th, p, st = trial_state(tab, v, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            if st != 0:
+            if st1 != 0:
                 nbad += 1
             V0[i] = v
             beta[i] = b
             theta[i] = th
             mode[i] = md
-            P[i] = p
+            P[i] = p1
         elif op == OP_STIFFNESS:
-            v = V0[i]
-            dv = rel * v
-            _, _, _, pp, st1 = trial_state(tab, v + dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
-            _, _, _, pm, st2 = trial_state(tab, v - dv, s_, x_, beta[i], theta[i], theta_r, theta_a)
             # One-sided only at the V_max edge of the table; a neighbour volume beyond
             # the rupture gap means the bridge is at its rupture point: report it
             # (with its index) so the caller can rupture it instead of shrinking steps.
             if (st1 != 0 and st2 != 0) or st1 == _t.STATUS_RUPTURED or st2 == _t.STATUS_RUPTURED:
                 return mx, i, FAIL_TABLE, 1
-            up = abs(pp - P[i]) if st1 == 0 else 0.0
-            dn = abs(P[i] - pm) if st2 == 0 else 0.0
+            up = abs(p1 - P[i]) if st1 == 0 else 0.0
+            dn = abs(P[i] - p2) if st2 == 0 else 0.0
             kk = max(up, dn) / dv
             if model == 0:
                 kk *= _weight(C, sC, nb, bead_a[i], bead_b[i])
@@ -149,13 +175,12 @@ def _general_chunk(op, tab, idx, use_all, lo, hi, V0, D, cD, S, sS, xi, sX, beta
                 return mx, i, FAIL_NONFINITE, 1
             if kk > mx:
                 mx = kk
-        else:   # OP_INITIAL: the sliding bridge at theta_a
-            b, p, st = advancing_state(tab, V0[i], s_, x_, theta_a)
-            if st != 0 or not np.isfinite(p):
-                return mx, i, (FAIL_TABLE if st != 0 else FAIL_NONFINITE), 1
+        else:   # OP_INITIAL
+            if st1 != 0 or not np.isfinite(p1):
+                return mx, i, (FAIL_TABLE if st1 != 0 else FAIL_NONFINITE), 1
             beta[i] = b
-            P[i] = p
-    return mx, first, fcode, nbad
+            P[i] = p1
+    return mx, -1, FAIL_NONE, nbad
 
 
 @pjit

@@ -127,6 +127,26 @@ def _build_sliding(tab, u, V, theta, G, col):
     return -1
 
 
+try:    # the S = 0 pinned inversion without the exact-solver branch that S > 0 lookups carry
+    from pendular.bridge.tables import _check_pinned, _pinned_core, _pscale
+
+    @jit
+    def _pinned_s0(tab, V, beta, guess):
+        """:func:`pendular.bridge.tables.pinned_lookup` at S = 0 (which never reaches the exact
+        solver): compiling it does not link the solver path into the table build."""
+        st = _check_pinned(tab, V, 0.0, beta)
+        if st != 0:
+            return 0.0, 0.0, st
+        th, st, pv, _, _, _, _ = _pinned_core(tab, V, 0.0, beta, guess)
+        if st != 0 and st != _t.STATUS_THETA_BELOW and st != _t.STATUS_THETA_ABOVE:
+            return 0.0, 0.0, st
+        return th, pv / _pscale(V, 0.0), st
+except ImportError:     # pragma: no cover - tables without these helpers: the public lookup
+    @jit
+    def _pinned_s0(tab, V, beta, guess):
+        return _t.pinned_lookup(tab, V, 0.0, beta, guess)
+
+
 @pjit
 def _build_pinned(tab, u, V, G, sig, theta_r, theta_a, T, status):
     n = u.shape[0]
@@ -141,7 +161,7 @@ def _build_pinned(tab, u, V, G, sig, theta_r, theta_a, T, status):
         guess = theta_a
         for j in range(1, ns - 1):
             beta = ba + sig[j] * (br - ba)
-            th, P, st = _t.pinned_lookup(tab, V[i], 0.0, beta, guess)
+            th, P, st = _pinned_s0(tab, V[i], beta, guess)
             if st != 0:
                 status[i] = st
                 break

@@ -167,3 +167,11 @@ def test_whole_run_agrees_with_the_general_path(tab, integrator):
         rel = np.abs(a[keep] / b[keep] - 1.0)
         assert rel.max() < 1e-3, (name, rel.max())
     assert abs(out[True].series["volume_drift"][-1]) < 1e-13
+
+
+def test_solver_free_s0_pinned_inversion_is_the_tables_lookup(tab):
+    # the table build's pinned inversion skips only the exact branch, which S = 0 never takes
+    V, b0, th0 = _random_states(tab, 500, seed=17, lo=1e-20)
+    b = b0 * np.random.default_rng(17).uniform(0.7, 1.3, b0.size)     # also outside the range
+    for v, bb, g in zip(V, b, th0):
+        assert fp._pinned_s0(tab, v, bb, g) == t.pinned_lookup(tab, v, 0.0, bb, g)
