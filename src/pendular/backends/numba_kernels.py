@@ -217,8 +217,8 @@ def _general(op, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P, idx=No
                        nb, C, float(rel))
 
 
-#: measured compile time [s, one core] of the kernels a first set-up B run needs (docs/DESIGN.md)
-COMPILE_S = 60
+#: compile time [s, one core] of a first set-up B run (L = 20, t_end = 0.01: 112 s CPU in all, cold cache)
+COMPILE_S = 100
 
 
 def kernels_cold() -> bool:
