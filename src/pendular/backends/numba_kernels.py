@@ -217,6 +217,34 @@ def _general(op, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P, idx=No
                        nb, C, float(rel))
 
 
+@jit
+def _redo_chunks(slow, size, tab, V0, D, cD, S, xi, beta, theta, theta_r, theta_a, P):
+    """General-law trial of every flagged chunk of ``size`` bridges, called from numba: (first failing
+    bridge or -1, code).
+
+    For fused kernels outside this module (``parallel.kernels``): a numba caller links its own
+    copy of the solver path through this; Python callers use :func:`general_ops` over
+    :func:`_redo_list` instead.
+    """
+    n = V0.shape[0]
+    sS = 1 if S.shape[0] > 1 else 0
+    sX = 1 if xi.shape[0] > 1 else 0
+    noidx = np.zeros(0, np.int64)     # (module-level arrays are read-only constants in numba)
+    nomode = np.zeros(1, np.int8)
+    noint = np.zeros(1, np.int32)
+    first = -1
+    fcode = FAIL_NONE
+    for c in range(slow.shape[0]):
+        if slow[c] != 0:
+            _, bad, code, _ = _general_chunk(OP_TRIAL, tab, noidx, True, c * size,
+                                             min(n, (c + 1) * size), V0, D, cD, S, sS, xi, sX, beta,
+                                             theta, nomode, theta_r, theta_a, P, 1, noint, noint,
+                                             noint, np.zeros(1), 0, 0.0)
+            if bad >= 0 and first < 0:
+                first, fcode = bad, code
+    return first, fcode
+
+
 #: compile time [s, one core] of a first set-up B run (L = 20, t_end = 0.01: 112 s CPU in all, cold cache)
 COMPILE_S = 100
 

@@ -189,3 +189,27 @@ def test_short_run_on_the_packing_agrees_with_the_general_law(tab, net):
         rel = np.abs(a / b - 1.0)
         assert rel.max() < 1e-3, (name, rel.max())
     assert abs(out[True].series["volume_drift"][-1]) < 1e-13
+
+
+def test_numba_callable_chunk_redo_equals_general_ops_over_the_list(tab):
+    # k._redo_chunks is the form fused kernels elsewhere (parallel.kernels) call from numba
+    net = cubic_lattice(4)
+    st = initial_state(net, tab, TransportParams(theta_r=TR, theta_a=TA), mean_volume=0.02, seed=1)
+    n = net.n_bridges
+    D = st.V * np.random.default_rng(2).uniform(-0.3, 0.2, n)
+    slow = np.zeros(4, np.int64)
+    slow[[0, 2]] = 1
+    z, o = np.zeros(1), np.ones(1)
+    idx = k._redo_list(slow, 48, n, k._NOIDX)
+    P1, P2 = st.P.copy(), st.P.copy()
+    assert k._redo_chunks(slow, 48, tab, st.V, D, 1.0, z, o, st.beta, st.theta, TR, TA, P1) == (-1, 0)
+    assert k._general(k.OP_TRIAL, tab, st.V, D, 1.0, z, o, st.beta, st.theta, TR, TA, P2,
+                      idx=idx)[1] == -1
+    assert np.array_equal(P1, P2)
+    assert not np.array_equal(P1[:48], st.P[:48]) and np.array_equal(P1[48:96], st.P[48:96])
+    # a failure: the same first failing bridge and code (P is unspecified after a failure)
+    Dk = np.where(np.arange(n) == 10, -2.0 * st.V, D)
+    r1 = k._redo_chunks(slow, 48, tab, st.V, Dk, 1.0, z, o, st.beta, st.theta, TR, TA, st.P.copy())
+    r2 = k._general(k.OP_TRIAL, tab, st.V, Dk, 1.0, z, o, st.beta, st.theta, TR, TA, st.P.copy(),
+                    idx=idx)
+    assert tuple(r1) == tuple(r2[1:3]) == (10, k.FAIL_VOLUME)
