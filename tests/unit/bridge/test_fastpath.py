@@ -138,9 +138,15 @@ def test_eligibility(tab):
     assert NumbaBackend(fast_path=False).fast_path(tab, lattice, p) is None
     a, b = lattice.bead_a, lattice.bead_b
     gap = make_network(a, b, lattice.n_beads, S=0.01, box=np.ones(3) * 3, periodic=(True,) * 3)
-    assert be.fast_path(tab, gap, p) is None
+    assert be.fast_path(tab, gap, p) is None          # no touching bridge: no fast law
+    # unequal touching beads take the fast law under Derjaguin scaling; gap bridges do not
     unequal = make_network(a, b, lattice.n_beads, xi=0.9, box=np.ones(3) * 3, periodic=(True,) * 3)
-    assert be.fast_path(tab, unequal, p) is None
+    f = be.fast_path(tab, unequal, p)
+    assert f is not None and f.gen.size == 0 and np.array_equal(f.xi, [0.9])
+    S = np.where(np.arange(lattice.n_bridges) % 3 == 1, 0.02, 0.0)
+    mixed = make_network(a, b, lattice.n_beads, S=S, box=np.ones(3) * 3, periodic=(True,) * 3)
+    f = be.fast_path(tab, mixed, p)
+    assert f is not None and np.array_equal(f.gen, np.flatnonzero(np.asarray(mixed.S) > 0))
 
 
 @pytest.mark.parametrize("integrator", ["rkc", "euler"])
@@ -161,3 +167,11 @@ def test_whole_run_agrees_with_the_general_path(tab, integrator):
         rel = np.abs(a[keep] / b[keep] - 1.0)
         assert rel.max() < 1e-3, (name, rel.max())
     assert abs(out[True].series["volume_drift"][-1]) < 1e-13
+
+
+def test_solver_free_s0_pinned_inversion_is_the_tables_lookup(tab):
+    # the table build's pinned inversion skips only the exact branch, which S = 0 never takes
+    V, b0, th0 = _random_states(tab, 500, seed=17, lo=1e-20)
+    b = b0 * np.random.default_rng(17).uniform(0.7, 1.3, b0.size)     # also outside the range
+    for v, bb, g in zip(V, b, th0):
+        assert fp._pinned_s0(tab, v, bb, g) == t.pinned_lookup(tab, v, 0.0, bb, g)
