@@ -33,15 +33,22 @@ def test_packing_has_gaps_and_unequal_radii(setup):
 
 
 def test_packing_run_numba_equals_numpy_reference(setup):
+    """The numba general law equals the NumPy reference to round-off; the numba default (touching
+    bridges on the resampled S = 0 law under Derjaguin scaling) stays within the fast law's accuracy."""
+    from pendular.backends.numba_backend import NumbaBackend
+
     tab, net, V0 = setup
     p = TransportParams(theta_r=TR, theta_a=TA, rtol=1e-6)
     out = {}
-    for be in ("numba", "numpy"):
-        st = initial_state(net, tab, p, volumes=V0, backend=be)
-        out[be] = simulate(net, st, p, table=tab, t_end=2e-3, n_output=6, progress=False, backend=be)
-    a, b = out["numba"], out["numpy"]
-    assert np.all(np.abs(a.series["volume_drift"]) < 1e-13)
-    assert np.all((a.state.theta >= TR) & (a.state.theta <= TA))
-    assert a.series["sigma_p2"][-1] < 0.5 * a.series["sigma_p2"][0]
+    for name, be in (("general", NumbaBackend(fast_path=False)), ("fast", "numba"), ("numpy", "numpy")):
+        st = initial_state(net, tab, p, volumes=V0, backend="numpy" if name == "numpy" else "numba")
+        out[name] = simulate(net, st, p, table=tab, t_end=2e-3, n_output=6, progress=False, backend=be)
+    a, b, f = out["general"], out["numpy"], out["fast"]
+    for r in (a, f):
+        assert np.all(np.abs(r.series["volume_drift"]) < 1e-13)
+        assert np.all((r.state.theta >= TR) & (r.state.theta <= TA))
+        assert r.series["sigma_p2"][-1] < 0.5 * r.series["sigma_p2"][0]
     np.testing.assert_allclose(a.state.V, b.state.V, rtol=1e-9)
     np.testing.assert_array_equal(a.state.mode, b.state.mode)
+    # the fast law's P is within tab.err_P0_max (relative) of the table's: volumes move by far less
+    np.testing.assert_allclose(f.state.V, b.state.V, rtol=1e-5)

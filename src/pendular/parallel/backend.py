@@ -227,7 +227,10 @@ class MPIBackend:
     def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
                     Dprev, Dcur, F0, mu, nu, mut, gt, h, fast=None):
         o = self.o
-        if model == 0 and fast is not None and self.fused:
+        # the fused own-bridge kernel knows only the xi = 1, S = 0 law: packings with Derjaguin
+        # factors or gap bridges (fast.gen) take the local backend's stage + trial
+        if (model == 0 and fast is not None and self.fused and fast.gen.size == 0
+                and bool(np.all(fast.xi == 1.0))):
             from pendular.bridge.fastpath import pressure_args
             from pendular.parallel.kernels import stage_trial_fast_own
 
