@@ -25,6 +25,8 @@ nav:
       - Runs: api/runs.md
       - Units: api/units.md
   - Configuration keys: config.md
+  - Gallery: gallery.md
+  - MPI: mpi.md
   - Design: DESIGN.md
 markdown_extensions:
   - admonition
