@@ -52,6 +52,7 @@ def test_run_json_is_one_object_with_the_schema(tiny_run):
     assert fr == pytest.approx(1.0, abs=1e-12)
     assert abs(obj["volume_drift"]) < 1e-12  # conservation to round-off
     assert obj["rhs_evaluations"] > 0 and obj["wall_s"] > 0 and obj["bridge_steps_per_s"] > 0
+    assert 0.0 <= obj["compile_s"] < obj["wall_s"]   # the first step, less its share at the later rate
     assert obj["D_e"] > 0 and obj["tau_e"] > 0
     # liquid flows from high to low pressure: the pressure spread must shrink
     assert s["sigma_p2"][-1] < s["sigma_p2"][0]

@@ -166,7 +166,7 @@ def _human(s: dict[str, Any]) -> str:
     keys = ("model", "integrator", "n_bridges", "n_bridges_final", "t_end", "sigma_v2", "sigma_p2",
             "volume_drift", "fraction_advancing", "fraction_pinned", "fraction_receding", "n_ruptured",
             "D_e", "tau_e", "D_e_sliding_theta_r", "tau_e_sliding_theta_r", "D_e_pinned_beta_inf",
-            "tau_e_pinned_beta_inf", "rhs_evaluations", "wall_s", "bridge_steps_per_s", "R0", "out")
+            "tau_e_pinned_beta_inf", "rhs_evaluations", "wall_s", "bridge_steps_per_s", "compile_s", "R0", "out")
     return "\n".join(f"{k:20s} {s[k]:.6g}" if isinstance(s[k], float) else f"{k:20s} {s[k]}"
                      for k in keys if k in s)
 

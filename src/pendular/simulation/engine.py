@@ -438,12 +438,15 @@ class Simulation:
         last_ck = w0
         eta_ref: tuple[float, float] | None = None   # (first positive output time of this run, its wall clock)
         eta_n = 0
+        first: tuple[float, float] | None = None   # (wall, bridge-flux evaluations) of the first step
         try:
             while rec.n_recorded < grid.size:
                 t_out = float(grid[rec.n_recorded])
                 while st.t < t_out:
                     try:
                         scheme.step(st, t_out)
+                        if first is None:   # compiles (or loads from the numba cache) the kernels
+                            first = (time.perf_counter() - w0, self._net.n_bridges * (st.n_rhs - n_rhs0))
                         good = self._willett_events(st) if self._willett else None
                     except IntegrationError as exc:
                         good = self._rupture_at_failure(exc, st)
@@ -487,7 +490,7 @@ class Simulation:
                 bar.close()
         wall = time.perf_counter() - w0
         self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
-        stats = self._stats(wall, st.n_rhs - n_rhs0, self._bridge_rhs - brhs0)
+        stats = self._stats(wall, st.n_rhs - n_rhs0, self._bridge_rhs - brhs0, first)
         if checkpoint is not None or checkpoint_cb is not None:
             save(self.payload())
         from pendular.simulation.results import Results
@@ -588,14 +591,24 @@ class Simulation:
                               n_steps=st.n_steps, n_rejected=st.n_rejected, n_rhs=st.n_rhs,
                               n_trials=st.n_trials)
 
-    def _stats(self, wall: float, n_rhs_run: int, bridge_rhs_run: float) -> dict[str, Any]:
+    def _stats(self, wall: float, n_rhs_run: int, bridge_rhs_run: float,
+               first: tuple[float, float] | None = None) -> dict[str, Any]:
+        """Run statistics. Throughput leaves out the first step, which compiles the kernels (or
+        loads them from the numba cache): ``bridge_steps_per_s`` is over the later steps and
+        ``compile_s`` = the first step's wall time less its share at that rate (0 when the run
+        has fewer than two steps: then the throughput is over all of them)."""
         st = self.state
-        return {"n_bridges": int(self.network.n_bridges), "n_bridges_final": int(st.n_bridges),
+        rate = bridge_rhs_run / wall if wall > 0 else 0.0
+        compile_s = 0.0
+        if first is not None and wall - first[0] > 0 and bridge_rhs_run - first[1] > 0:
+            rate = (bridge_rhs_run - first[1]) / (wall - first[0])
+            compile_s = max(0.0, first[0] - first[1] / rate)
+        return {"compile_s": compile_s, "n_bridges": int(self.network.n_bridges), "n_bridges_final": int(st.n_bridges),
                 "t_end": float(st.t), "integrator": self.integrator, "model": self.model,
                 "backend": self.backend_name, "rhs_evaluations": int(st.n_rhs),
                 "rhs_evaluations_run": int(n_rhs_run), "trial_evaluations": int(st.n_trials),
                 "n_steps": int(st.n_steps), "n_rejected": int(st.n_rejected), "wall_s": wall,
-                "bridge_steps_per_s": bridge_rhs_run / wall if wall > 0 else 0.0,
+                "bridge_steps_per_s": rate,
                 "volume_drift": float(self.recorder.rows[-1]["volume_drift"]),
                 "n_ruptured_beyond": int(self.n_ruptured_beyond), "n_ruptured_run": int(self.n_ruptured_run),
                 "film_volume": self.liquid.film_total(), "n_volumes_redrawn": int(self.n_redrawn)}

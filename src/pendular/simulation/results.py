@@ -197,7 +197,8 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
     """The JSON summary of a run from its results Dataset: final values, counters, the series.
 
     ``bridge_steps_per_s`` = bridge-flux evaluations of the integration loop / its wall
-    time (set-up, table loading and compilation outside the loop excluded).
+    time, leaving out the first step, which compiles the kernels (``compile_s``: that step's
+    wall time less its share at the later rate; set-up and table loading are outside the loop).
     """
     a = ds.attrs
 
@@ -217,6 +218,7 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "rhs_evaluations": int(a.get("rhs_evaluations", 0)), "n_steps": int(a.get("n_steps", 0)),
         "wall_s": float(a.get("wall_s", float("nan"))),
         "bridge_steps_per_s": float(a.get("bridge_steps_per_s", float("nan"))),
+        "compile_s": float(a.get("compile_s", 0.0)),
         **{k: float(a.get(k, float("nan"))) for k in DIFFUSION_KEYS},
         "model": str(a.get("model", "")), "integrator": str(a.get("integrator", "")),
         "theta_r_deg": math.degrees(float(a["theta_r"])), "theta_a_deg": math.degrees(float(a["theta_a"])),
