@@ -177,3 +177,171 @@ def detect_contacts(x: np.ndarray, r: np.ndarray, lx: float, ly: float, cutoff: 
     key = (ci + 1) * (n + 1) + cj
     order = np.argsort(key, kind="stable")
     return Contacts(ci[order], cj[order], np.ascontiguousarray(cn[order]), cg[order], key[order])
+
+
+@jit
+def _max_displacement_nb(x, x_ref, lx, ly):
+    """Largest minimum-image distance between x and x_ref over the beads."""
+    d2max = 0.0
+    for a in range(x.shape[0]):
+        dx = x[a, 0] - x_ref[a, 0]
+        dy = x[a, 1] - x_ref[a, 1]
+        dz = x[a, 2] - x_ref[a, 2]
+        dx -= lx * np.round(dx / lx)
+        dy -= ly * np.round(dy / ly)
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 > d2max:
+            d2max = d2
+    return np.sqrt(d2max)
+
+
+@jit
+def _select_nb(x, r, lx, ly, cutoff, z_wall, li, lj, ci, cj, cn, cg, slot):
+    """Contacts with gap < cutoff among the listed pairs, after the wall contacts.
+
+    Writes the same arrays, in the same order and with the same arithmetic, as
+    detect_contacts (wall contacts by bead, then the pairs in key order, which
+    the list already has); slot[k] is the list index of contact k (the bead
+    index for wall contacts, the pair index + n for pairs). Returns m.
+    """
+    n = x.shape[0]
+    m = 0
+    for a in range(n):
+        g = x[a, 2] - r[a] - z_wall
+        if g < cutoff:
+            ci[m] = -1
+            cj[m] = a
+            cn[m, 0] = 0.0
+            cn[m, 1] = 0.0
+            cn[m, 2] = 1.0
+            cg[m] = g
+            slot[m] = a
+            m += 1
+    for s in range(li.shape[0]):
+        a = li[s]
+        b = lj[s]
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        dzz = x[b, 2] - x[a, 2]
+        dx -= lx * np.round(dx / lx)
+        dy -= ly * np.round(dy / ly)
+        d2 = dx * dx + dy * dy + dzz * dzz
+        lim = r[a] + r[b] + cutoff
+        if d2 < lim * lim:
+            d = np.sqrt(d2)
+            ci[m] = a
+            cj[m] = b
+            cn[m, 0] = dx / d
+            cn[m, 1] = dy / d
+            cn[m, 2] = dzz / d
+            cg[m] = d - r[a] - r[b]
+            slot[m] = s + n
+            m += 1
+    return m
+
+
+class VerletList:
+    """Candidate pairs kept across steps: a cell-list search with a skin, redone when needed.
+
+    The list holds every pair with gap < cutoff + skin at its build positions
+    x_ref. A pair with gap < c now had gap < c + 2 d at the build, d the largest
+    bead displacement since, so the list is complete for cutoff c as long as
+    c + 2 d <= build cutoff; :meth:`contacts` rebuilds it otherwise. Selecting
+    from the list gives exactly the contacts of :func:`detect_contacts` (same
+    set, order and floating-point values).
+
+    Warm starts live in the list: :meth:`contacts` returns, with the contacts,
+    the impulses each had at the previous call (zero for contacts that were
+    not candidates then); :meth:`store` records the new ones.
+    """
+
+    _MARGIN = 1e-9  # R0; covers the rounding of the distance bound
+
+    def __init__(self, skin: float) -> None:
+        from pendular.errors import check_range
+
+        check_range("Verlet skin", skin, 0.0, 10.0)
+        self.skin = float(skin)
+        self.builds = 0
+        self._li = np.empty(0, np.int64)
+        self._lj = np.empty(0, np.int64)
+        self._x_ref: np.ndarray | None = None
+        self._cut = -1.0
+        self._n = -1
+        self._P = np.empty((0, 3))  # per slot: n wall slots, then one per listed pair
+        self._last = np.empty(0, np.int64)  # slots filled at the previous call
+        self._cur = np.empty(0, np.int64)
+        self._seed: tuple[np.ndarray, np.ndarray, int] | None = None
+
+    def seed(self, keys: np.ndarray, P: np.ndarray, n: int) -> None:
+        """Warm-start impulses P (m, 3) of contacts with sort keys ``keys`` from before this list existed."""
+        self._seed = (np.asarray(keys, np.int64), np.asarray(P, float).reshape(-1, 3), int(n))
+
+    def _build(self, x, r, lx, ly, cutoff):
+        n = x.shape[0]
+        r_max = float(r.max())
+        # shrink the skin rather than fail where the box only just admits the cutoff itself
+        room = 0.5 * min(lx, ly) - 2.0 * r_max - cutoff
+        skin = min(self.skin, room) if room > 0 else 0.0
+        cut = cutoff + skin
+        c = detect_contacts(x, r, lx, ly, cut, -np.inf)  # no wall contacts at z_wall = -inf
+        keep = c.i >= 0
+        li, lj, lkey = c.i[keep], c.j[keep], c.key[keep]
+        # the impulses of the previous call's contacts, by key
+        if self._n == n:
+            last = self._last
+            keys = last.copy()  # wall slot = bead = key
+            pair = last >= n
+            keys[pair] = (self._li[last[pair] - n] + 1) * (n + 1) + self._lj[last[pair] - n]
+            Pl = self._P[last]
+        elif getattr(self, "_seed", None) is not None and self._seed[2] == n:
+            keys, Pl = self._seed[0], self._seed[1]
+        else:
+            keys, Pl = np.empty(0, np.int64), np.empty((0, 3))
+        self._seed = None
+        newP = np.zeros((n + li.size, 3))
+        wall = keys < n + 1  # key of a wall contact = its bead
+        pk = keys[~wall]
+        pos = np.searchsorted(lkey, pk)
+        hit = pos < lkey.size
+        hit[hit] = lkey[pos[hit]] == pk[hit]
+        slots = np.concatenate([keys[wall], n + pos[hit]]).astype(np.int64)
+        newP[slots] = np.concatenate([Pl[wall], Pl[~wall][hit]])
+        self._last = slots
+        self._li, self._lj, self._P = li, lj, newP
+        self._x_ref = x.copy()
+        self._cut = cut
+        self._n = n
+        self.builds += 1
+
+    def contacts(self, x: np.ndarray, r: np.ndarray, lx: float, ly: float, cutoff: float,
+                 z_wall: float) -> tuple[Contacts, np.ndarray]:
+        """Contacts with gap < cutoff (as :func:`detect_contacts`) and their warm-start impulses (m, 3)."""
+        n = x.shape[0]
+        check_box(lx, ly, float(r.max()) if n else 0.0, cutoff)
+        if self._n != n or self._x_ref is None:
+            self._build(x, r, lx, ly, cutoff)
+        else:
+            d = _max_displacement_nb(x, self._x_ref, float(lx), float(ly))
+            if cutoff + 2.0 * d + self._MARGIN > self._cut:
+                self._build(x, r, lx, ly, cutoff)
+        cap = n + self._li.size
+        ci = np.empty(cap, np.int64)
+        cj = np.empty(cap, np.int64)
+        cn = np.empty((cap, 3))
+        cg = np.empty(cap)
+        slot = np.empty(cap, np.int64)
+        m = _select_nb(x, r, float(lx), float(ly), float(cutoff), float(z_wall), self._li, self._lj,
+                       ci, cj, cn, cg, slot)
+        ci, cj, cg, slot = ci[:m], cj[:m], cg[:m], slot[:m]
+        cn = cn[:m]
+        key = (ci + 1) * (n + 1) + cj
+        P = self._P[slot]
+        self._cur = slot
+        return Contacts(ci, cj, cn, cg, key), P
+
+    def store(self, P: np.ndarray) -> None:
+        """Record the impulses of the contacts returned by the last :meth:`contacts` call."""
+        self._P[self._last] = 0.0
+        self._P[self._cur] = P
+        self._last = self._cur

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pendular.errors import DomainError, check_range
-from pendular.particles.contacts import Contacts, detect_contacts
+from pendular.particles.contacts import Contacts, VerletList, detect_contacts
 from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy
 
 G_SI = 9.81
@@ -112,7 +112,10 @@ class CDParams:
     max_iter: maximum sweeps per step; alert: minimum alert distance in R0
     (pairs closer than this plus the distance they can close in one step are
     candidate contacts); gravity: g in units of g (1 = Earth; 0 for tests);
-    kernel: "numba" or "numpy" (the slow reference twin).
+    kernel: "numba" or "numpy" (the slow reference twin); neighbours: "verlet"
+    (a pair list with a skin of ``skin`` R0 kept across steps) or "cells" (a
+    fresh cell-list search every step). Both give the same contacts, so the
+    choice changes the cost only, never the result.
     """
 
     dt: float = 0.01
@@ -122,6 +125,8 @@ class CDParams:
     alert: float = 0.02
     gravity: float = 1.0
     kernel: str = "numba"
+    neighbours: str = "verlet"
+    skin: float = 0.3
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
@@ -131,6 +136,9 @@ class CDParams:
         check_range("alert", self.alert, 0.0, 10.0)
         if self.kernel not in ("numba", "numpy"):
             raise DomainError(f"kernel = {self.kernel!r} is not one of 'numba', 'numpy'")
+        if self.neighbours not in ("verlet", "cells"):
+            raise DomainError(f"neighbours = {self.neighbours!r} is not one of 'verlet', 'cells'")
+        check_range("skin", self.skin, 0.0, 10.0)
 
 
 @dataclass
@@ -154,6 +162,7 @@ class CDSystem:
     wall_on: bool = True
     _keys: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64), repr=False)
     _P: np.ndarray = field(default_factory=lambda: np.empty((0, 3)), repr=False)
+    _verlet: VerletList | None = field(default=None, repr=False)
 
     def z_wall(self, t: float | None = None) -> float:
         return self.wall.z(self.t if t is None else t) if self.wall_on else 0.0
@@ -174,13 +183,20 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
     vmax += float((np.abs(b.w).max() if b.n else 0.0) * (b.r.max() if b.n else 0.0))
     # any pair that can close its gap within the step must be a candidate
     alert = p.alert + 2.0 * dt * (vmax + p.gravity * dt) + abs(zw1 - zw0)
-    c = detect_contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
-    P = np.zeros((c.i.size, 3))
-    if sys._keys.size and c.key.size:
-        pos = np.searchsorted(sys._keys, c.key)
-        pos = np.minimum(pos, sys._keys.size - 1)
-        hit = sys._keys[pos] == c.key
-        P[hit] = sys._P[pos[hit]]
+    if p.neighbours == "verlet":
+        if sys._verlet is None or sys._verlet.skin != p.skin:
+            sys._verlet = VerletList(p.skin)
+            sys._verlet.seed(sys._keys, sys._P, b.n)
+        c, P = sys._verlet.contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
+    else:
+        sys._verlet = None
+        c = detect_contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
+        P = np.zeros((c.i.size, 3))
+        if sys._keys.size and c.key.size:
+            pos = np.searchsorted(sys._keys, c.key)
+            pos = np.minimum(pos, sys._keys.size - 1)
+            hit = sys._keys[pos] == c.key
+            P[hit] = sys._P[pos[hit]]
     b.v[:, 2] -= p.gravity * dt
     inv_m = 1.0 / b.mass
     inv_I = 1.0 / b.inertia
@@ -193,6 +209,8 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
     sys.t += dt
     sys._keys = c.key
     sys._P = P
+    if sys._verlet is not None:
+        sys._verlet.store(P)
     return StepInfo(c, P, int(sweeps), float(res))
 
 
