@@ -57,6 +57,23 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
     inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit.
     """
     m = ci.shape[0]
+    # the contact's inverse masses and target normal velocity do not change over the sweeps
+    an_k = np.empty(m)
+    at_k = np.empty(m)
+    target_k = np.empty(m)
+    for k in range(m):
+        i = ci[k]
+        rj = r[cj[k]]
+        if i >= 0:
+            ri = r[i]
+            an = inv_m[i] + inv_m[cj[k]]
+            an_k[k] = an
+            at_k[k] = an + ri * ri * inv_I[i] + rj * rj * inv_I[cj[k]]
+        else:
+            an = inv_m[cj[k]]
+            an_k[k] = an
+            at_k[k] = an + rj * rj * inv_I[cj[k]]
+        target_k[k] = -gap[k] / dt
     # apply the warm-start impulses so v, w are consistent with P
     for k in range(m):
         i = ci[k]
@@ -98,12 +115,10 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
                 ux -= v[i, 0] + ri * (w[i, 1] * nz - w[i, 2] * ny)
                 uy -= v[i, 1] + ri * (w[i, 2] * nx - w[i, 0] * nz)
                 uz -= v[i, 2] + ri * (w[i, 0] * ny - w[i, 1] * nx)
-                an = inv_m[i] + inv_m[j]
-                at = an + ri * ri * inv_I[i] + rj * rj * inv_I[j]
             else:
                 uz -= v_wall
-                an = inv_m[j]
-                at = an + rj * rj * inv_I[j]
+            an = an_k[k]
+            at = at_k[k]
             px, py, pz = P[k, 0], P[k, 1], P[k, 2]
             pn = px * nx + py * ny + pz * nz
             # u0: relative velocity without this contact's own impulse
@@ -112,14 +127,16 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
             u0z = uz - at * pz - (an - at) * pn * nz
             u0n = u0x * nx + u0y * ny + u0z * nz
             qn, qt0, qt1, qt2 = _single_contact(u0n, u0x - u0n * nx, u0y - u0n * ny,
-                                                u0z - u0n * nz, an, at, -gap[k] / dt, mu)
+                                                u0z - u0n * nz, an, at, target_k[k], mu)
             qx = qn * nx + qt0
             qy = qn * ny + qt1
             qz = qn * nz + qt2
             dx, dy, dz = qx - px, qy - py, qz - pz
+            psum += abs(qx) + abs(qy) + abs(qz)
+            if dx == 0.0 and dy == 0.0 and dz == 0.0:
+                continue  # an open contact that stays open (or a converged one): nothing to apply
             P[k, 0], P[k, 1], P[k, 2] = qx, qy, qz
             dsum += abs(dx) + abs(dy) + abs(dz)
-            psum += abs(qx) + abs(qy) + abs(qz)
             v[j, 0] += inv_m[j] * dx
             v[j, 1] += inv_m[j] * dy
             v[j, 2] += inv_m[j] * dz
