@@ -19,7 +19,7 @@ import numpy as np
 
 from pendular.errors import DomainError, check_range
 from pendular.particles.contacts import Contacts, VerletList, detect_contacts
-from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy
+from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy, gs_solve_slabs_nb, slab_order
 
 G_SI = 9.81
 """Acceleration of gravity in m/s^2 (as in the paper)."""
@@ -115,7 +115,12 @@ class CDParams:
     kernel: "numba" or "numpy" (the slow reference twin); neighbours: "verlet"
     (a pair list with a skin of ``skin`` R0 kept across steps) or "cells" (a
     fresh cell-list search every step). Both give the same contacts, so the
-    choice changes the cost only, never the result.
+    choice changes the cost only, never the result. ordering: the order of
+    the Gauss-Seidel sweep, "key" (by contact key) or "slabs" (boxes at least
+    four contact reaches wide are cut into slabs along x, swept in parallel
+    two parities at a time; narrower boxes keep the key order). The orders
+    converge to the same tolerance but not to the same bits; "slabs" does not
+    depend on the number of threads.
     """
 
     dt: float = 0.01
@@ -127,6 +132,7 @@ class CDParams:
     kernel: str = "numba"
     neighbours: str = "verlet"
     skin: float = 0.3
+    ordering: str = "slabs"
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
@@ -139,6 +145,8 @@ class CDParams:
         if self.neighbours not in ("verlet", "cells"):
             raise DomainError(f"neighbours = {self.neighbours!r} is not one of 'verlet', 'cells'")
         check_range("skin", self.skin, 0.0, 10.0)
+        if self.ordering not in ("key", "slabs"):
+            raise DomainError(f"ordering = {self.ordering!r} is not one of 'key', 'slabs'")
 
 
 @dataclass
@@ -200,9 +208,20 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
     b.v[:, 2] -= p.gravity * dt
     inv_m = 1.0 / b.mass
     inv_I = 1.0 / b.inertia
-    solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
-    sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
-                        p.mu, p.tol, p.max_iter, P)
+    slabs = None
+    if p.ordering == "slabs" and p.kernel == "numba" and c.i.size:
+        first = np.where(c.i >= 0, c.i, c.j)
+        slabs = slab_order(b.x[first, 0], sys.box.lx, 2.0 * float(b.r.max()) + alert)
+    if slabs is not None:
+        perm, bounds = slabs
+        Ps = P[perm]
+        sweeps, res = gs_solve_slabs_nb(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
+                                        b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds)
+        P[perm] = Ps
+    else:
+        solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
+        sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
+                            p.mu, p.tol, p.max_iter, P)
     b.x += dt * b.v
     b.x[:, 0] %= sys.box.lx
     b.x[:, 1] %= sys.box.ly

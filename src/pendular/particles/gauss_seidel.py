@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pendular._jit import jit
+from numba import prange
+
+from pendular._jit import jit, pjit
 
 
 @jit
@@ -48,16 +50,9 @@ def _single_contact(u0n, u0t0, u0t1, u0t2, an, at, target, mu):
 
 
 @jit
-def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P):
-    """Solve the contact impulses in place; returns (sweeps, relative change).
-
-    ci, cj: (m,) contact beads (ci = -1 wall); nrm: (m, 3); gap: (m,);
-    v, w: (n, 3) velocities / angular velocities holding the free (impulse-free)
-    end-of-step values on entry and the constrained values on exit;
-    inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit.
-    """
+def _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt):
+    """Per contact: a_n, a_t and the target normal velocity -S/dt (constant over the sweeps)."""
     m = ci.shape[0]
-    # the contact's inverse masses and target normal velocity do not change over the sweeps
     an_k = np.empty(m)
     at_k = np.empty(m)
     target_k = np.empty(m)
@@ -74,7 +69,13 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
             an_k[k] = an
             at_k[k] = an + rj * rj * inv_I[cj[k]]
         target_k[k] = -gap[k] / dt
-    # apply the warm-start impulses so v, w are consistent with P
+    return an_k, at_k, target_k
+
+
+@jit
+def _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P):
+    """Add the warm-start impulses to v, w so that they are consistent with P."""
+    m = ci.shape[0]
     for k in range(m):
         i = ci[k]
         j = cj[k]
@@ -95,67 +96,148 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
             w[i, 0] += c * (ny * pz - nz * py)
             w[i, 1] += c * (nz * px - nx * pz)
             w[i, 2] += c * (nx * py - ny * px)
+
+
+@jit
+def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k, target_k):
+    """One Gauss-Seidel pass over contacts k0 <= k < k1; returns (sum |dP|, sum |P|)."""
+    dsum = 0.0
+    psum = 0.0
+    for k in range(k0, k1):
+        i = ci[k]
+        j = cj[k]
+        nx, ny, nz = nrm[k, 0], nrm[k, 1], nrm[k, 2]
+        rj = r[j]
+        # velocity of j's contact point, v_j + w_j x (-r_j n)
+        ux = v[j, 0] - rj * (w[j, 1] * nz - w[j, 2] * ny)
+        uy = v[j, 1] - rj * (w[j, 2] * nx - w[j, 0] * nz)
+        uz = v[j, 2] - rj * (w[j, 0] * ny - w[j, 1] * nx)
+        if i >= 0:
+            ri = r[i]
+            ux -= v[i, 0] + ri * (w[i, 1] * nz - w[i, 2] * ny)
+            uy -= v[i, 1] + ri * (w[i, 2] * nx - w[i, 0] * nz)
+            uz -= v[i, 2] + ri * (w[i, 0] * ny - w[i, 1] * nx)
+        else:
+            uz -= v_wall
+        an = an_k[k]
+        at = at_k[k]
+        px, py, pz = P[k, 0], P[k, 1], P[k, 2]
+        pn = px * nx + py * ny + pz * nz
+        # u0: relative velocity without this contact's own impulse
+        u0x = ux - at * px - (an - at) * pn * nx
+        u0y = uy - at * py - (an - at) * pn * ny
+        u0z = uz - at * pz - (an - at) * pn * nz
+        u0n = u0x * nx + u0y * ny + u0z * nz
+        qn, qt0, qt1, qt2 = _single_contact(u0n, u0x - u0n * nx, u0y - u0n * ny,
+                                            u0z - u0n * nz, an, at, target_k[k], mu)
+        qx = qn * nx + qt0
+        qy = qn * ny + qt1
+        qz = qn * nz + qt2
+        dx, dy, dz = qx - px, qy - py, qz - pz
+        psum += abs(qx) + abs(qy) + abs(qz)
+        if dx == 0.0 and dy == 0.0 and dz == 0.0:
+            continue  # an open contact that stays open (or a converged one): nothing to apply
+        P[k, 0], P[k, 1], P[k, 2] = qx, qy, qz
+        dsum += abs(dx) + abs(dy) + abs(dz)
+        v[j, 0] += inv_m[j] * dx
+        v[j, 1] += inv_m[j] * dy
+        v[j, 2] += inv_m[j] * dz
+        c = -rj * inv_I[j]
+        w[j, 0] += c * (ny * dz - nz * dy)
+        w[j, 1] += c * (nz * dx - nx * dz)
+        w[j, 2] += c * (nx * dy - ny * dx)
+        if i >= 0:
+            v[i, 0] -= inv_m[i] * dx
+            v[i, 1] -= inv_m[i] * dy
+            v[i, 2] -= inv_m[i] * dz
+            c = -r[i] * inv_I[i]
+            w[i, 0] += c * (ny * dz - nz * dy)
+            w[i, 1] += c * (nz * dx - nx * dz)
+            w[i, 2] += c * (nx * dy - ny * dx)
+    return dsum, psum
+
+
+@jit
+def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P):
+    """Solve the contact impulses in place; returns (sweeps, relative change).
+
+    ci, cj: (m,) contact beads (ci = -1 wall); nrm: (m, 3); gap: (m,);
+    v, w: (n, 3) velocities / angular velocities holding the free (impulse-free)
+    end-of-step values on entry and the constrained values on exit;
+    inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit.
+    """
+    m = ci.shape[0]
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     rel = 0.0
     it = 0
     while it < max_iter:
         it += 1
-        dsum = 0.0
-        psum = 0.0
-        for k in range(m):
-            i = ci[k]
-            j = cj[k]
-            nx, ny, nz = nrm[k, 0], nrm[k, 1], nrm[k, 2]
-            rj = r[j]
-            # velocity of j's contact point, v_j + w_j x (-r_j n)
-            ux = v[j, 0] - rj * (w[j, 1] * nz - w[j, 2] * ny)
-            uy = v[j, 1] - rj * (w[j, 2] * nx - w[j, 0] * nz)
-            uz = v[j, 2] - rj * (w[j, 0] * ny - w[j, 1] * nx)
-            if i >= 0:
-                ri = r[i]
-                ux -= v[i, 0] + ri * (w[i, 1] * nz - w[i, 2] * ny)
-                uy -= v[i, 1] + ri * (w[i, 2] * nx - w[i, 0] * nz)
-                uz -= v[i, 2] + ri * (w[i, 0] * ny - w[i, 1] * nx)
-            else:
-                uz -= v_wall
-            an = an_k[k]
-            at = at_k[k]
-            px, py, pz = P[k, 0], P[k, 1], P[k, 2]
-            pn = px * nx + py * ny + pz * nz
-            # u0: relative velocity without this contact's own impulse
-            u0x = ux - at * px - (an - at) * pn * nx
-            u0y = uy - at * py - (an - at) * pn * ny
-            u0z = uz - at * pz - (an - at) * pn * nz
-            u0n = u0x * nx + u0y * ny + u0z * nz
-            qn, qt0, qt1, qt2 = _single_contact(u0n, u0x - u0n * nx, u0y - u0n * ny,
-                                                u0z - u0n * nz, an, at, target_k[k], mu)
-            qx = qn * nx + qt0
-            qy = qn * ny + qt1
-            qz = qn * nz + qt2
-            dx, dy, dz = qx - px, qy - py, qz - pz
-            psum += abs(qx) + abs(qy) + abs(qz)
-            if dx == 0.0 and dy == 0.0 and dz == 0.0:
-                continue  # an open contact that stays open (or a converged one): nothing to apply
-            P[k, 0], P[k, 1], P[k, 2] = qx, qy, qz
-            dsum += abs(dx) + abs(dy) + abs(dz)
-            v[j, 0] += inv_m[j] * dx
-            v[j, 1] += inv_m[j] * dy
-            v[j, 2] += inv_m[j] * dz
-            c = -rj * inv_I[j]
-            w[j, 0] += c * (ny * dz - nz * dy)
-            w[j, 1] += c * (nz * dx - nx * dz)
-            w[j, 2] += c * (nx * dy - ny * dx)
-            if i >= 0:
-                v[i, 0] -= inv_m[i] * dx
-                v[i, 1] -= inv_m[i] * dy
-                v[i, 2] -= inv_m[i] * dz
-                c = -r[i] * inv_I[i]
-                w[i, 0] += c * (ny * dz - nz * dy)
-                w[i, 1] += c * (nz * dx - nx * dz)
-                w[i, 2] += c * (nx * dy - ny * dx)
+        dsum, psum = _sweep(0, m, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k, target_k)
         rel = dsum / psum if psum > 0.0 else 0.0
         if rel <= tol:
             break
     return it, rel
+
+
+@pjit
+def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds):
+    """:func:`gs_solve_nb` with the slabs of one parity swept in parallel.
+
+    The contacts come grouped by slab: slab s holds contacts bounds[s] <= k <
+    bounds[s + 1], the even slabs first, then the odd ones (see
+    :func:`slab_order`). Slabs of the same parity share no bead, so sweeping
+    them at the same time is the serial sweep of this order: the impulses do
+    not depend on the number of threads. The convergence sums add the slabs'
+    partial sums in slab order.
+    """
+    nslab = bounds.shape[0] - 1
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
+    ds = np.zeros(nslab)
+    ps = np.zeros(nslab)
+    neven = (nslab + 1) // 2
+    rel = 0.0
+    it = 0
+    while it < max_iter:
+        it += 1
+        for s in prange(neven):
+            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+                                  P, an_k, at_k, target_k)
+        for s in prange(neven, nslab):
+            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+                                  P, an_k, at_k, target_k)
+        dsum = 0.0
+        psum = 0.0
+        for s in range(nslab):
+            dsum += ds[s]
+            psum += ps[s]
+        rel = dsum / psum if psum > 0.0 else 0.0
+        if rel <= tol:
+            break
+    return it, rel
+
+
+def slab_order(x_contact: np.ndarray, lx: float, reach: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Order of contacts for :func:`gs_solve_slabs_nb`, or None where the box is too narrow.
+
+    x_contact: (m,) x coordinate in [0, lx) of each contact's first bead (bead
+    j for wall contacts); reach: an upper bound on the x distance between the
+    two beads of a contact (2 r_max + alert). The box is cut into an even
+    number (>= 4) of slabs along x, each at least 2 reach wide, so that two
+    slabs of the same parity never touch one bead, even across the periodic
+    face. Returns (perm, bounds): contacts perm[bounds[s]:bounds[s + 1]] form
+    slab s, the even slabs first, each in its input order (stable).
+    """
+    nslab = 2 * int(lx // (4.0 * reach))
+    if nslab < 4:
+        return None
+    sl = np.minimum((x_contact * (nslab / lx)).astype(np.int64), nslab - 1)
+    # even slabs first, then odd: rank = parity * (nslab / 2) + s // 2
+    rank = (sl % 2) * (nslab // 2) + sl // 2
+    perm = np.argsort(rank, kind="stable")
+    bounds = np.searchsorted(rank[perm], np.arange(nslab + 1))
+    return perm, bounds.astype(np.int64)
 
 
 def _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall):
