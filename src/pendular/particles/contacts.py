@@ -181,15 +181,36 @@ def detect_contacts(x: np.ndarray, r: np.ndarray, lx: float, ly: float, cutoff: 
 
 @jit
 def _max_displacement_nb(x, x_ref, lx, ly):
-    """Largest minimum-image distance between x and x_ref over the beads."""
-    d2max = 0.0
-    for a in range(x.shape[0]):
+    """Largest distance of a bead's displacement since x_ref from the mean displacement.
+
+    Pair distances do not change under a common translation, so only the
+    displacements relative to any common vector count (here the mean; the
+    bed riding on the wall moves mostly as a whole). Minimum image in x, y.
+    """
+    n = x.shape[0]
+    d = np.empty((n, 3))
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for a in range(n):
         dx = x[a, 0] - x_ref[a, 0]
         dy = x[a, 1] - x_ref[a, 1]
-        dz = x[a, 2] - x_ref[a, 2]
-        dx -= lx * np.round(dx / lx)
-        dy -= ly * np.round(dy / ly)
-        d2 = dx * dx + dy * dy + dz * dz
+        d[a, 0] = dx - lx * np.round(dx / lx)
+        d[a, 1] = dy - ly * np.round(dy / ly)
+        d[a, 2] = x[a, 2] - x_ref[a, 2]
+        mx += d[a, 0]
+        my += d[a, 1]
+        mz += d[a, 2]
+    if n:
+        mx /= n
+        my /= n
+        mz /= n
+    d2max = 0.0
+    for a in range(n):
+        ex = d[a, 0] - mx
+        ey = d[a, 1] - my
+        ez = d[a, 2] - mz
+        d2 = ex * ex + ey * ey + ez * ez
         if d2 > d2max:
             d2max = d2
     return np.sqrt(d2max)
@@ -245,8 +266,10 @@ class VerletList:
 
     The list holds every pair with gap < cutoff + skin at its build positions
     x_ref. A pair with gap < c now had gap < c + 2 d at the build, d the largest
-    bead displacement since, so the list is complete for cutoff c as long as
-    c + 2 d <= build cutoff; :meth:`contacts` rebuilds it otherwise. Selecting
+    distance of a bead's displacement since from the mean displacement (a
+    common translation changes no pair distance), so the list is complete for
+    cutoff c as long as c + 2 d <= build cutoff; :meth:`contacts` rebuilds it
+    otherwise. Selecting
     from the list gives exactly the contacts of :func:`detect_contacts` (same
     set, order and floating-point values).
 

@@ -104,3 +104,22 @@ def test_bad_skin_and_neighbours_are_rejected():
         CDParams(neighbours="octree")
     with pytest.raises(DomainError, match="skin"):
         CDParams(skin=11.0)
+
+
+def test_common_translation_needs_no_rebuild():
+    rng = np.random.default_rng(8)
+    L = 7.0
+    n = 120
+    r = rng.uniform(0.6, 1.0, n)
+    x = np.column_stack([rng.uniform(0, L, n), rng.uniform(0, L, n), rng.uniform(0, 9.0, n)])
+    vl = VerletList(0.2)
+    vl.contacts(x, r, L, L, 0.1, -1.0)
+    for k in range(10):
+        # the whole bed rides up and sideways, across the periodic faces, by far more than the skin
+        x += np.array([0.3, -0.2, 1.3])  # in all less than half a box sideways
+        x[:, :2] %= L
+        got, _ = vl.contacts(x, r, L, L, 0.1, 1.3 * (k + 1) - 0.2)
+        _same(got, detect_contacts(x, r, L, L, 0.1, 1.3 * (k + 1) - 0.2, method="cells"))
+        vl.store(np.zeros((got.i.size, 3)))
+    assert vl.builds == 1
+    assert (got.i < 0).any()  # wall contacts are found afresh each call
