@@ -15,11 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from pendular.errors import DomainError, check_range
 from pendular.particles.contacts import Contacts, VerletList, detect_contacts
-from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy, gs_solve_slabs_nb, slab_order
+from pendular.particles.gauss_seidel import (gs_solve_nb, gs_solve_numpy, gs_solve_slabs_nb,
+                                              gs_solve_slabs_serial_nb, slab_order)
 
 G_SI = 9.81
 """Acceleration of gravity in m/s^2 (as in the paper)."""
@@ -215,8 +217,9 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
     if slabs is not None:
         perm, bounds = slabs
         Ps = P[perm]
-        sweeps, res = gs_solve_slabs_nb(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
-                                        b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds)
+        solve = gs_solve_slabs_nb if numba.get_num_threads() > 1 else gs_solve_slabs_serial_nb
+        sweeps, res = solve(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
+                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds)
         P[perm] = Ps
     else:
         solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy

@@ -218,6 +218,37 @@ def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, t
     return it, rel
 
 
+@jit
+def gs_solve_slabs_serial_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds):
+    """:func:`gs_solve_slabs_nb` compiled without threads (the same bits, none of the cost of
+    starting parallel loops): for runs on one thread."""
+    nslab = bounds.shape[0] - 1
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
+    ds = np.zeros(nslab)
+    ps = np.zeros(nslab)
+    neven = (nslab + 1) // 2
+    rel = 0.0
+    it = 0
+    while it < max_iter:
+        it += 1
+        for s in range(neven):
+            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+                                  P, an_k, at_k, target_k)
+        for s in range(neven, nslab):
+            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+                                  P, an_k, at_k, target_k)
+        dsum = 0.0
+        psum = 0.0
+        for s in range(nslab):
+            dsum += ds[s]
+            psum += ps[s]
+        rel = dsum / psum if psum > 0.0 else 0.0
+        if rel <= tol:
+            break
+    return it, rel
+
+
 def slab_order(x_contact: np.ndarray, lx: float, reach: float) -> tuple[np.ndarray, np.ndarray] | None:
     """Order of contacts for :func:`gs_solve_slabs_nb`, or None where the box is too narrow.
 
@@ -232,12 +263,34 @@ def slab_order(x_contact: np.ndarray, lx: float, reach: float) -> tuple[np.ndarr
     nslab = 2 * int(lx // (4.0 * reach))
     if nslab < 4:
         return None
-    sl = np.minimum((x_contact * (nslab / lx)).astype(np.int64), nslab - 1)
-    # even slabs first, then odd: rank = parity * (nslab / 2) + s // 2
-    rank = (sl % 2) * (nslab // 2) + sl // 2
-    perm = np.argsort(rank, kind="stable")
-    bounds = np.searchsorted(rank[perm], np.arange(nslab + 1))
-    return perm, bounds.astype(np.int64)
+    perm = np.empty(x_contact.size, np.int64)
+    bounds = np.zeros(nslab + 1, np.int64)
+    _slab_sort_nb(np.ascontiguousarray(x_contact, dtype=np.float64), nslab / lx, nslab, perm, bounds)
+    return perm, bounds
+
+
+@jit
+def _slab_sort_nb(xc, scale, nslab, perm, bounds):
+    """Stable counting sort of the contacts by slab rank (even slabs first, then odd)."""
+    m = xc.shape[0]
+    rank = np.empty(m, np.int64)
+    half = nslab // 2
+    for k in range(m):
+        sl = int(xc[k] * scale)
+        if sl > nslab - 1:
+            sl = nslab - 1
+        if sl < 0:
+            sl = 0
+        rk = (sl % 2) * half + sl // 2
+        rank[k] = rk
+        bounds[rk + 1] += 1
+    for s in range(nslab):
+        bounds[s + 1] += bounds[s]
+    fill = bounds[:nslab].copy()
+    for k in range(m):
+        rk = rank[k]
+        perm[fill[rk]] = k
+        fill[rk] += 1
 
 
 def _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall):

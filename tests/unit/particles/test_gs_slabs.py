@@ -14,7 +14,7 @@ import pytest
 from pendular.particles.contacts import detect_contacts
 from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem
-from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_slabs_nb, slab_order
+from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_slabs_nb, gs_solve_slabs_serial_nb, slab_order
 from pendular.particles.prepare import settle
 
 L = 20.0
@@ -122,3 +122,13 @@ def test_bed_settled_with_slabs_rests_its_weight_on_the_wall():
     # at rest the wall carries the whole weight over a step: sum Pn = M g dt (to the GS tolerance)
     assert pn_wall == pytest.approx(weight * p.dt, rel=1e-3)
     assert -c.gap.min() < 1e-3
+
+
+def test_threaded_and_unthreaded_slab_kernels_agree_bitwise():
+    x, r, c, v, w = _squeezed(5)
+    perm, bounds = _order(x, r, c)
+    a = _solve(gs_solve_slabs_nb, c, perm, r, v, w, 1e-6, 500, bounds)
+    b = _solve(gs_solve_slabs_serial_nb, c, perm, r, v, w, 1e-6, 500, bounds)
+    assert a[0] == b[0] and a[1] == b[1] and 1 < a[0] < 500
+    for k in (2, 3, 4):
+        np.testing.assert_array_equal(a[k], b[k])
