@@ -122,7 +122,9 @@ class CDParams:
     four contact reaches wide are cut into slabs along x, swept in parallel
     two parities at a time; narrower boxes keep the key order). The orders
     converge to the same tolerance but not to the same bits; "slabs" does not
-    depend on the number of threads.
+    depend on the number of threads. "key" is the default: it reproduces the
+    original solver bit for bit, and the threaded slab sweep (two barriers per
+    sweep) slows down badly on an oversubscribed machine.
     """
 
     dt: float = 0.01
@@ -134,7 +136,7 @@ class CDParams:
     kernel: str = "numba"
     neighbours: str = "verlet"
     skin: float = 0.3
-    ordering: str = "slabs"
+    ordering: str = "key"
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
