@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from pendular._jit import jit
-from pendular.errors import DomainError
+from pendular.errors import DomainError, check_range
 
 
 class Contacts(NamedTuple):
@@ -269,9 +269,9 @@ class VerletList:
     distance of a bead's displacement since from the mean displacement (a
     common translation changes no pair distance), so the list is complete for
     cutoff c as long as c + 2 d <= build cutoff; :meth:`contacts` rebuilds it
-    otherwise. Selecting
-    from the list gives exactly the contacts of :func:`detect_contacts` (same
-    set, order and floating-point values).
+    otherwise (and when the bead count or the box changes). Selecting from the
+    list gives exactly the contacts of :func:`detect_contacts` (same set, order
+    and floating-point values).
 
     Warm starts live in the list: :meth:`contacts` returns, with the contacts,
     the impulses each had at the previous call (zero for contacts that were
@@ -281,8 +281,6 @@ class VerletList:
     _MARGIN = 1e-9  # R0; covers the rounding of the distance bound
 
     def __init__(self, skin: float) -> None:
-        from pendular.errors import check_range
-
         check_range("Verlet skin", skin, 0.0, 10.0)
         self.skin = float(skin)
         self.builds = 0
@@ -291,6 +289,7 @@ class VerletList:
         self._x_ref: np.ndarray | None = None
         self._cut = -1.0
         self._n = -1
+        self._box = (0.0, 0.0)
         self._P = np.empty((0, 3))  # per slot: n wall slots, then one per listed pair
         self._last = np.empty(0, np.int64)  # slots filled at the previous call
         self._cur = np.empty(0, np.int64)
@@ -335,6 +334,7 @@ class VerletList:
         self._x_ref = x.copy()
         self._cut = cut
         self._n = n
+        self._box = (float(lx), float(ly))
         self.builds += 1
 
     def contacts(self, x: np.ndarray, r: np.ndarray, lx: float, ly: float, cutoff: float,
@@ -342,7 +342,7 @@ class VerletList:
         """Contacts with gap < cutoff (as :func:`detect_contacts`) and their warm-start impulses (m, 3)."""
         n = x.shape[0]
         check_box(lx, ly, float(r.max()) if n else 0.0, cutoff)
-        if self._n != n or self._x_ref is None:
+        if self._n != n or self._x_ref is None or self._box != (float(lx), float(ly)):
             self._build(x, r, lx, ly, cutoff)
         else:
             d = _max_displacement_nb(x, self._x_ref, float(lx), float(ly))
