@@ -15,11 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from pendular.errors import DomainError, check_range
-from pendular.particles.contacts import Contacts, detect_contacts
-from pendular.particles.gauss_seidel import gs_solve_nb, gs_solve_numpy
+from pendular.particles.contacts import Contacts, VerletList, detect_contacts
+from pendular.particles.gauss_seidel import (gs_solve_nb, gs_solve_numpy, gs_solve_slabs_nb,
+                                              gs_solve_slabs_serial_nb, slab_order)
 
 G_SI = 9.81
 """Acceleration of gravity in m/s^2 (as in the paper)."""
@@ -112,7 +114,17 @@ class CDParams:
     max_iter: maximum sweeps per step; alert: minimum alert distance in R0
     (pairs closer than this plus the distance they can close in one step are
     candidate contacts); gravity: g in units of g (1 = Earth; 0 for tests);
-    kernel: "numba" or "numpy" (the slow reference twin).
+    kernel: "numba" or "numpy" (the slow reference twin); neighbours: "verlet"
+    (a pair list with a skin of ``skin`` R0 kept across steps) or "cells" (a
+    fresh cell-list search every step). Both give the same contacts, so the
+    choice changes the cost only, never the result. ordering: the order of
+    the Gauss-Seidel sweep, "key" (by contact key) or "slabs" (boxes at least
+    four contact reaches wide are cut into slabs along x, swept in parallel
+    two parities at a time; narrower boxes keep the key order). The orders
+    converge to the same tolerance but not to the same bits; "slabs" does not
+    depend on the number of threads. "key" is the default: it reproduces the
+    original solver bit for bit, and the threaded slab sweep (two barriers per
+    sweep) slows down badly on an oversubscribed machine.
     """
 
     dt: float = 0.01
@@ -122,6 +134,9 @@ class CDParams:
     alert: float = 0.02
     gravity: float = 1.0
     kernel: str = "numba"
+    neighbours: str = "verlet"
+    skin: float = 0.3
+    ordering: str = "key"
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
@@ -131,6 +146,11 @@ class CDParams:
         check_range("alert", self.alert, 0.0, 10.0)
         if self.kernel not in ("numba", "numpy"):
             raise DomainError(f"kernel = {self.kernel!r} is not one of 'numba', 'numpy'")
+        if self.neighbours not in ("verlet", "cells"):
+            raise DomainError(f"neighbours = {self.neighbours!r} is not one of 'verlet', 'cells'")
+        check_range("skin", self.skin, 0.0, 10.0)
+        if self.ordering not in ("key", "slabs"):
+            raise DomainError(f"ordering = {self.ordering!r} is not one of 'key', 'slabs'")
 
 
 @dataclass
@@ -154,6 +174,7 @@ class CDSystem:
     wall_on: bool = True
     _keys: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64), repr=False)
     _P: np.ndarray = field(default_factory=lambda: np.empty((0, 3)), repr=False)
+    _verlet: VerletList | None = field(default=None, repr=False)
 
     def z_wall(self, t: float | None = None) -> float:
         return self.wall.z(self.t if t is None else t) if self.wall_on else 0.0
@@ -174,25 +195,46 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
     vmax += float((np.abs(b.w).max() if b.n else 0.0) * (b.r.max() if b.n else 0.0))
     # any pair that can close its gap within the step must be a candidate
     alert = p.alert + 2.0 * dt * (vmax + p.gravity * dt) + abs(zw1 - zw0)
-    c = detect_contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
-    P = np.zeros((c.i.size, 3))
-    if sys._keys.size and c.key.size:
-        pos = np.searchsorted(sys._keys, c.key)
-        pos = np.minimum(pos, sys._keys.size - 1)
-        hit = sys._keys[pos] == c.key
-        P[hit] = sys._P[pos[hit]]
+    if p.neighbours == "verlet":
+        if sys._verlet is None or sys._verlet.skin != p.skin:
+            sys._verlet = VerletList(p.skin)
+            sys._verlet.seed(sys._keys, sys._P, b.n)
+        c, P = sys._verlet.contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
+    else:
+        sys._verlet = None
+        c = detect_contacts(b.x, b.r, sys.box.lx, sys.box.ly, alert, zw0)
+        P = np.zeros((c.i.size, 3))
+        if sys._keys.size and c.key.size:
+            pos = np.searchsorted(sys._keys, c.key)
+            pos = np.minimum(pos, sys._keys.size - 1)
+            hit = sys._keys[pos] == c.key
+            P[hit] = sys._P[pos[hit]]
     b.v[:, 2] -= p.gravity * dt
     inv_m = 1.0 / b.mass
     inv_I = 1.0 / b.inertia
-    solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
-    sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
-                        p.mu, p.tol, p.max_iter, P)
+    slabs = None
+    if p.ordering == "slabs" and p.kernel == "numba" and c.i.size:
+        first = np.where(c.i >= 0, c.i, c.j)
+        slabs = slab_order(b.x[first, 0], sys.box.lx, 2.0 * float(b.r.max()) + alert)
+    if slabs is not None:
+        perm, bounds = slabs
+        Ps = P[perm]
+        solve = gs_solve_slabs_nb if numba.get_num_threads() > 1 else gs_solve_slabs_serial_nb
+        sweeps, res = solve(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
+                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds)
+        P[perm] = Ps
+    else:
+        solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
+        sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
+                            p.mu, p.tol, p.max_iter, P)
     b.x += dt * b.v
     b.x[:, 0] %= sys.box.lx
     b.x[:, 1] %= sys.box.ly
     sys.t += dt
     sys._keys = c.key
     sys._P = P
+    if sys._verlet is not None:
+        sys._verlet.store(P)
     return StepInfo(c, P, int(sweeps), float(res))
 
 
