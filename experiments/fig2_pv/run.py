@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out-dir", default=str(HERE / "results"))
     ap.add_argument("--figure", default=None, help="figure path (default OUT_DIR/pv_diagram.png)")
     args = ap.parse_args(argv)
-    cfg = tomllib.loads((HERE / "config.toml").read_text())
+    cfg = tomllib.loads((HERE / "cycle.toml").read_text())
     r = math.radians(cfg["theta_r_deg"])
     a = r + math.radians(args.dtheta) if args.dtheta is not None else math.radians(cfg["theta_a_deg"])
     tab = get_table(progress=False)
