@@ -17,14 +17,59 @@ longer than --tts-wall seconds stop early and are extrapolated from their steps)
 and an estimate for L = 200. The throughput is measured with the S = 0 fast trial path
 (``bridge/fastpath.py``) and, for comparison, with the general path (``--reference`` also
 runs the time to solution on the general path). The same figures: ``pendular.transport.bench``.
+
+Beside each figure it prints the memory-roof probe measured in the same run (the trivial-pressure
+lattice stage of ``../shared/tools/roofline_lattice.py`` next to the repository, or the script named by
+``PENDULAR_ROOF_PROBE``), as ``roof_bridge_steps_per_s`` and the ratio ``fraction_of_roof``; a time to
+solution also in roof-step times (wall x roof / bridges). Without the probe those keys are absent and
+a line says so.
 """
 
 import argparse
 import json
+import os
+import re
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from pendular.bridge.tables import get_table
 from pendular.transport import bench, time_to_solution
+
+
+def roof_probe_path():
+    """The roof probe script: $PENDULAR_ROOF_PROBE, else ../shared/tools/roofline_lattice.py."""
+    env = os.environ.get("PENDULAR_ROOF_PROBE")
+    p = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "tools" / "roofline_lattice.py"
+    return p if p.is_file() else None
+
+
+def roof(L, threads=None):
+    """Bridge-steps/s of the roof probe at L (same thread count), or None without the probe."""
+    p = roof_probe_path()
+    if p is None:
+        return None
+    env = dict(os.environ)
+    if threads is not None:
+        env["NUMBA_NUM_THREADS"] = str(threads)
+    out = subprocess.run([sys.executable, str(p), str(L)], capture_output=True, text=True, env=env,
+                         timeout=900)
+    m = re.search(r"bridge-steps/s=([0-9.eE+-]+)", out.stdout)
+    return float(m.group(1)) if m else None
+
+
+def with_roof(r, L, threads):
+    """r with the roof probe of the same sitting and the ratio to it (in place)."""
+    rf = roof(L, threads)
+    if rf is None:
+        print("roof probe not found (set PENDULAR_ROOF_PROBE): figures without their roof ratio",
+              file=sys.stderr)
+        return r
+    r["roof_bridge_steps_per_s"] = rf
+    if "bridge_steps_per_s" in r:
+        r["fraction_of_roof"] = r["bridge_steps_per_s"] / rf
+    return r
 
 
 def tile_packing(src, nx, ny, out):
@@ -66,7 +111,8 @@ def main():
     out = {}
     for fast in (True, False):   # the machine is shared: compare within one process
         key = "throughput" if fast else "throughput_general_path"
-        out[key] = bench(a.L, repeats=a.repeats, table=tab, threads=a.threads, fast_path=fast)
+        out[key] = with_roof(bench(a.L, repeats=a.repeats, table=tab, threads=a.threads, fast_path=fast),
+                             a.L, a.threads)
         print(json.dumps(out[key], indent=1), flush=True)
     if not a.skip_tts:
         for fast in (True, False) if a.reference else (True,):
@@ -75,6 +121,10 @@ def main():
                 r = time_to_solution(a.tts_L, integrator=name, table=tab, wall_limit=a.tts_wall,
                                      fast_path=fast)
                 r["measured_wall_s"] = time.perf_counter() - t0
+                rf = roof(a.tts_L, a.threads)
+                if rf is not None and r.get("n_bridges"):
+                    r["roof_bridge_steps_per_s"] = rf
+                    r["roof_step_times"] = r["measured_wall_s"] * rf / r["n_bridges"]
                 out[f"tts_{name}" + ("" if fast else "_general_path")] = r
                 print(json.dumps(r, indent=1), flush=True)
     print(json.dumps(out))
