@@ -299,6 +299,10 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
     from pendular import __version__
     from pendular.transport import IntegrationError
 
+    comm = _mpi_world(cfg, restart)
+    root = comm is None or comm.Get_rank() == 0
+    if not root:          # rank 0 logs, writes and shows progress; the others only compute
+        log, write = _quiet, False
     if write:
         check_output_writable(cfg.output.path)
     if cfg.output.checkpoint:
@@ -311,6 +315,15 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
                               f"[{sim.state.t:g}, inf) T0: the checkpoint is at t = {sim.state.t:g}")
     else:
         sim = simulation_from_config(cfg, log=log)
+    if comm is not None:
+        from pendular.parallel.launch import Ranks
+
+        if sim._net is not sim.network or (np.asarray(sim.network.S) > 0).any():
+            raise ConfigError("ruptures under MPI are not supported yet; run serially or with --bridge-gap 0")
+        sim.ranks = Ranks(comm, sim._net, cfg.transport.model)
+        sim.attrs["mpi_ranks"] = int(comm.Get_size())
+        log(f"MPI: {comm.Get_size()} ranks, rank 0 owns {sim.ranks.plan.n_own} bridges "
+            f"(+{sim.ranks.plan.n_ghost} ghosts)")
     sim.attrs["config_toml"] = config_to_toml(cfg)
     sim.attrs["output_path"] = str(cfg.output.path)
     h = cfg.hysteresis
@@ -328,7 +341,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
     try:
         res = sim.run(cfg.integrator.t_end, output=grid, checkpoint=o.checkpoint or None,
                       checkpoint_every=o.checkpoint_every, checkpoint_meta=meta,
-                      progress=cfg.runtime.progress, threads=cfg.runtime.threads, save_state=o.save_state)
+                      progress=cfg.runtime.progress and root, threads=cfg.runtime.threads, save_state=o.save_state)
     except IntegrationError as exc:
         where = f"; last good state in checkpoint {o.checkpoint!r}" if o.checkpoint else ""
         raise RunFailed(f"run stopped at t = {exc.t:.6g} T0, bridge {exc.index}: {exc.reason}{where}") from None
@@ -339,6 +352,25 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
         res.write(cfg.output.path)
         log(f"wrote {cfg.output.path}")
     return res
+
+
+def _mpi_world(cfg, restart):
+    """MPI.COMM_WORLD when launched by MPI with several ranks (mpi4py imported only then), else None.
+
+    Under MPI: the numba backend only, no checkpoints or restarts yet (one line each).
+    """
+    from pendular.parallel.launch import world
+
+    comm = world()
+    if comm is None:
+        return None
+    if restart is not None:
+        raise ConfigError("restart under MPI is not supported yet; restart serially (without mpiexec)")
+    if cfg.output.checkpoint:
+        raise ConfigError("output.checkpoint under MPI is not supported yet; run serially to checkpoint")
+    if cfg.runtime.backend != "numba":
+        raise ConfigError(f"runtime.backend = {cfg.runtime.backend!r} under MPI: only 'numba' runs on ranks")
+    return comm
 
 
 # ---------------------------------------------------------------------------------- sweeps, bench

@@ -15,6 +15,7 @@ from typing import Any
 import click
 
 from pendular.cli.common import echo_json, user_errors
+from pendular.errors import PendularError
 
 __all__ = ["register", "run", "sweep", "plot", "bench"]
 
@@ -105,7 +106,21 @@ def run(target, figures, restart, as_json, **options) -> None:
       pendular run --bed bed.nc --theta-r 7 --theta-a 32 --t-end 1 --out bedrun.nc
       pendular run run.toml --checkpoint run.ckpt.npz --checkpoint-every 600
       pendular run --restart run.ckpt.npz --t-end 10
+
+    Under ``mpiexec -n N`` (N > 1) the same run is integrated on N ranks (docs/mpi.md);
+    rank 0 writes the results and prints.
     """
+    from pendular.parallel.launch import launcher_rank
+
+    if launcher_rank() == 0:
+        return _run(target, figures, restart, as_json, **options)
+    try:      # under MPI the other ranks print nothing: rank 0 reports errors and results
+        return _run(target, figures, restart, as_json, **options)
+    except (PendularError, ValueError, OSError, click.ClickException):
+        raise click.exceptions.Exit(2) from None
+
+
+def _run(target, figures, restart, as_json, **options) -> None:
     from pendular import runs
     from pendular.config import check_output_writable, config_from_toml, replace_options
 
@@ -138,6 +153,10 @@ def run(target, figures, restart, as_json, **options) -> None:
     if figures is not None:
         _check_dir(figures, "--figures")
     res = runs.run_config(cfg, restart=ck, log=_info, restart_source=restart)
+    from pendular.parallel.launch import launcher_rank
+
+    if launcher_rank() != 0:
+        return
     if figures is not None:
         for p in res.plot(figures):
             _info(f"wrote {p}")

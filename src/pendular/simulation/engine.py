@@ -170,6 +170,9 @@ class Simulation:
         self.grid: np.ndarray | None = None
         self.atol = atol
         self._bridge_rhs = 0.0        # sum over segments of live bridges x flux evaluations
+        #: None (one process), or a :class:`pendular.parallel.launch.Ranks`: integrate on MPI ranks
+        #: (each rank its local bridges) and gather the global state at every output time
+        self.ranks = None
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
@@ -415,13 +418,22 @@ class Simulation:
                 checkpoint_cb(payload)
 
         Scheme = get_integrator(self.integrator)
-        pb = TransportProblem(self._net, self.table, self.params, model=self.model, backend=self.backend,
-                              atol=self.atol)
-        pb.event = self._at_rupture_gap
+        rk = self.ranks
+        if rk is None:
+            pb = TransportProblem(self._net, self.table, self.params, model=self.model, backend=self.backend,
+                                  atol=self.atol)
+            pb.event = self._at_rupture_gap
+        else:   # MPI: st is this rank's local state; self.state the global one, gathered at output times
+            if not self._uniform and bool(np.any(np.asarray(self.network.S) > 0)):
+                raise ConfigError("ruptures under MPI are not supported yet; run serially or with --bridge-gap 0")
+            if checkpoint is not None or checkpoint_cb is not None:
+                raise ConfigError("checkpoints under MPI are not supported yet; run serially to checkpoint")
+            pb = rk.problem(self.table, self.params, self.model, self.atol)
+            st = rk.scatter(st)
         scheme = Scheme(pb)
         pb.adopt(st)
         if rec.n_recorded == 0:
-            self._record(st, observers)
+            self._record(st if rk is None else rk.gather(st, self.state), observers)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -465,7 +477,7 @@ class Simulation:
                         if now - last_ck >= checkpoint_every:
                             save(self.payload())
                             last_ck = now
-                self._record(st, observers)
+                self._record(st if rk is None else rk.gather(st, self.state), observers)
                 if bar is not None:
                     now = time.perf_counter()
                     wall = now - w0
@@ -477,6 +489,9 @@ class Simulation:
                     bar.set_postfix_str(f"t={st.t:.3g} h={st.h:.2g} {rate:.3g} br-rhs/s" + (f" {eta}" if eta else ""))
                     bar.update(1)
         except IntegrationError as exc:
+            if rk is not None:   # every rank raises the same error (global decisions): gather is safe
+                exc.index = rk.global_index(exc.index)
+                st = rk.gather(st, self.state)
             exc.state = st
             if checkpoint is not None or checkpoint_cb is not None:
                 save(self.payload())

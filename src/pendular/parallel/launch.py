@@ -1,0 +1,146 @@
+"""Whether this process runs under an MPI launcher, and the engine's hook for running on ranks.
+
+:func:`world` returns ``MPI.COMM_WORLD`` when the process was started by ``mpiexec`` /
+``srun`` with more than one rank, else None. It looks at the launchers' environment
+variables first and imports mpi4py only when one of them says so (a plain ``pendular run``
+never imports mpi4py, and never initialises MPI).
+
+:class:`Ranks` is what ``runs.run_config`` hands to a :class:`pendular.Simulation`
+(``sim.ranks``) under MPI: every rank has built the same global simulation (network,
+volumes, recorder); the engine then integrates the rank's local bridges (owned + ghosts,
+``decompose``) through :class:`~pendular.parallel.backend.MPIBackend` and, at every output
+time, gathers the owned slices into the global state on every rank, so every rank records
+exactly the serial observables (rank 0 writes them).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from pendular.errors import ConfigError
+
+__all__ = ["LAUNCHER_SIZE_VARS", "launcher_size", "launcher_rank", "world", "Ranks"]
+
+#: Environment variables a launcher sets with the world size (MPICH / Intel MPI hydra,
+#: OpenMPI, PMIx launchers such as srun --mpi=pmix, MPICH's MPI_LOCALNRANKS as a last resort).
+LAUNCHER_SIZE_VARS = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS")
+_RANK_VARS = ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK")
+
+
+def launcher_size() -> int:
+    """The rank count an MPI launcher announced in the environment (0: not under a launcher)."""
+    for k in LAUNCHER_SIZE_VARS:
+        v = os.environ.get(k, "")
+        if v.strip().isdigit():
+            return int(v)
+    return 1 if any(os.environ.get(k) for k in _RANK_VARS) else 0
+
+
+def launcher_rank() -> int:
+    """This process's rank as the launcher announced it (0 when not under a launcher)."""
+    for k in _RANK_VARS:
+        v = os.environ.get(k, "")
+        if v.strip().isdigit():
+            return int(v)
+    return 0
+
+
+def world():
+    """``MPI.COMM_WORLD`` when launched by MPI with more than one rank, else None.
+
+    Under a launcher with several ranks but without mpi4py: ConfigError (one line), rather than
+    N identical serial runs writing the same file.
+    """
+    n = launcher_size()
+    if n <= 1 and not any(os.environ.get(k) for k in _RANK_VARS):
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        if n > 1:
+            raise ConfigError(f"launched by MPI with {n} ranks but mpi4py is not installed for this "
+                              f"Python: pip install 'pendular[mpi]' (or run without mpiexec)") from None
+        return None
+    comm = MPI.COMM_WORLD
+    return comm if comm.Get_size() > 1 else None
+
+
+class Ranks:
+    """The engine's view of an MPI run (see the module docstring).
+
+    comm : the communicator; net : the global network of the live bridges; model : "network"
+    or "meanfield" (no ghosts, no halo); MPI: the mpi4py module (default) or a stand-in.
+    """
+
+    def __init__(self, comm, net, model: str, *, MPI=None):
+        from pendular.parallel.decompose import LocalNetwork, make_plan
+
+        if MPI is None:     # tests pass a stand-in module for a one-rank communicator
+            from mpi4py import MPI
+        self.MPI = MPI
+        self.comm = comm
+        self.rank, self.size = comm.Get_rank(), comm.Get_size()
+        self.n_global = int(net.n_bridges)
+        self.plan = make_plan(net, self.size, self.rank, ghosts=(model == "network"))
+        self.net = LocalNetwork(self.plan, net)
+        self.backend = None
+        self.counts = [int(c) for c in comm.allgather(self.plan.n_own)]
+        self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]
+
+    @property
+    def root(self) -> bool:
+        return self.rank == 0
+
+    def problem(self, table, params, model: str, atol):
+        """The rank's TransportProblem: the local network with a fresh MPIBackend."""
+        from pendular.backends.numba_backend import NumbaBackend
+        from pendular.parallel.backend import MPIBackend
+        from pendular.transport import TransportProblem
+
+        self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI)
+        return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol)
+
+    def scatter(self, st):
+        """The rank's local state (its local bridges, copies) of the global state ``st``."""
+        from pendular.transport import TransportState
+
+        idx = self.plan.bridges
+        arrs = [np.ascontiguousarray(getattr(st, k)[idx]) for k in ("V", "beta", "theta", "mode", "P")]
+        return TransportState(*arrs, st.t, st.h, st.n_steps, st.n_rejected, st.n_rhs, st.n_trials,
+                              st.rho, st.rho_age, st.rho_interval, st.err_old, st.h_old, dict(st.extra))
+
+    def gather(self, local, into):
+        """Gather the owned slices of ``local`` into the global state ``into`` on every rank
+        (Allgatherv in global order) and copy the scalars; returns ``into``."""
+        return _gather(self, local, into)
+
+    def global_index(self, index) -> int:
+        """The global index of the bridge an IntegrationError names (its local index here)."""
+        g = self.backend.last_failure[0] if self.backend is not None else -1
+        if g >= 0:
+            return int(g)
+        return int(self.plan.bridges[int(index)]) if index is not None and 0 <= index < self.plan.n_local else -1
+
+
+_SCALARS = ("t", "h", "n_steps", "n_rejected", "n_rhs", "n_trials", "rho", "rho_age", "rho_interval",
+            "err_old", "h_old")
+
+
+def _gather(rk: Ranks, local, into):
+    o = rk.plan.own
+    types = {"mode": rk.MPI.SIGNED_CHAR}
+    for k in ("V", "beta", "theta", "mode", "P"):
+        src = np.ascontiguousarray(getattr(local, k)[o])
+        assert src.dtype == (np.int8 if k == "mode" else np.float64), (k, src.dtype)
+        dst = getattr(into, k)
+        if not dst.flags.c_contiguous or not dst.flags.writeable:
+            dst = np.array(dst)
+            setattr(into, k, dst)
+        typ = types.get(k, rk.MPI.DOUBLE)
+        rk.comm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
+    for k in _SCALARS:
+        setattr(into, k, getattr(local, k))
+    into.extra = dict(local.extra)
+    return into
