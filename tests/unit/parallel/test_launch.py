@@ -1,0 +1,85 @@
+"""parallel.launch without MPI: launcher detection, and the engine's MPI hook on one stand-in rank.
+
+The engine with ``sim.ranks`` (what ``pendular run`` sets under mpiexec) integrates the rank's
+local arrays through MPIBackend and gathers them at every output time; on one rank (the
+stand-in communicator of test_backend_one_rank) that must record exactly the serial run.
+The runs on 2 real ranks are in tests/mpi/test_cli_mpi.py.
+"""
+
+import sys
+import types
+
+import numpy as np
+import pytest
+
+import pendular
+from pendular.errors import ConfigError
+from pendular.parallel import launch
+from test_backend_one_rank import _MPI, _Comm
+
+MPI1 = types.SimpleNamespace(**vars(_MPI), SIGNED_CHAR="schar")
+_VARS = launch.LAUNCHER_SIZE_VARS + launch._RANK_VARS
+
+
+@pytest.fixture
+def no_launcher(monkeypatch):
+    for k in _VARS:
+        monkeypatch.delenv(k, raising=False)
+    return monkeypatch
+
+
+def test_without_a_launcher_there_is_no_world_and_no_mpi4py_import(no_launcher):
+    no_launcher.setitem(sys.modules, "mpi4py", None)      # an import would raise
+    assert launch.launcher_size() == 0 and launch.launcher_rank() == 0
+    assert launch.world() is None
+
+
+def test_a_launcher_with_ranks_but_no_mpi4py_is_one_line(no_launcher):
+    no_launcher.setenv("PMI_SIZE", "2")
+    no_launcher.setenv("PMI_RANK", "1")
+    no_launcher.setitem(sys.modules, "mpi4py", None)
+    assert launch.launcher_size() == 2 and launch.launcher_rank() == 1
+    with pytest.raises(ConfigError, match=r"launched by MPI with 2 ranks but mpi4py is not installed"):
+        launch.world()
+
+
+def test_openmpi_variables_are_read(no_launcher):
+    no_launcher.setenv("OMPI_COMM_WORLD_SIZE", "4")
+    no_launcher.setenv("OMPI_COMM_WORLD_RANK", "3")
+    assert (launch.launcher_size(), launch.launcher_rank()) == (4, 3)
+
+
+def _sim(model, integrator):
+    return pendular.Simulation(pendular.cubic_lattice(6), pendular.Hysteresis.from_degrees(7.0, 32.0),
+                               volumes=pendular.ExponentialVolumes(mean=0.02, seed=5), model=model,
+                               integrator=integrator)
+
+
+@pytest.mark.parametrize("integrator,model", [("rkc", "network"), ("euler", "network"), ("rkc", "meanfield")])
+def test_the_engine_on_one_stand_in_rank_records_the_serial_run(integrator, model):
+    grid = pendular.OutputGrid(n_times=8)
+    ser = _sim(model, integrator).run(1e-4, output=grid, progress=False)
+    sim = _sim(model, integrator)
+    sim.ranks = launch.Ranks(_Comm(), sim._net, model, MPI=MPI1)
+    one = sim.run(1e-4, output=grid, progress=False)
+    assert sim.ranks.backend.stats["reductions"] > 0          # it did run on the MPI backend
+    for k in ("rhs_evaluations", "n_steps", "n_rejected", "trial_evaluations"):
+        assert one.stats[k] == ser.stats[k], k
+    for v in ser.dataset.data_vars:
+        np.testing.assert_array_equal(one.dataset[v].values, ser.dataset[v].values, err_msg=v)
+
+
+def test_gap_bridges_and_checkpoints_are_refused_on_ranks(tmp_path):
+    sim = _sim("network", "rkc")
+    sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
+    with pytest.raises(ConfigError, match="checkpoints under MPI are not supported yet"):
+        sim.run(1e-4, checkpoint=tmp_path / "ck.npz", progress=False)
+    from pendular.network.core import make_network
+
+    net = pendular.cubic_lattice(4)
+    gap = make_network(net.explicit().bead_a, net.explicit().bead_b, net.n_beads,
+                                             S=np.full(net.n_bridges, 0.01), xi=np.ones(net.n_bridges))
+    sim = pendular.Simulation(gap, pendular.Hysteresis.from_degrees(7.0, 32.0))
+    sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
+    with pytest.raises(ConfigError, match="ruptures under MPI are not supported yet"):
+        sim.run(1e-4, progress=False)
