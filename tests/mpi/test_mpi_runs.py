@@ -118,6 +118,12 @@ def test_a_checkpoint_written_on_two_ranks_restarts_on_one_and_three(tmp_path):
     for n in (1, 3):
         rep = launch(n, *args, "--restart", ck)        # compared with the serial run from t = 0
         assert rep["t"] == 1e-3
+        # RKC reuses the error estimate's flux as the next step's F0 (first same as last): a
+        # restarted run evaluates that one flux again, so it counts one rhs evaluation more
+        ser = dict(rep["serial_counters"])
+        assert (rep["n_steps"], rep["n_trials"], rep["n_rejected"], rep["n_rhs"]) == \
+            (ser["n_steps"], ser["n_trials"], ser["n_rejected"], ser["n_rhs"] + 1), ser
+        rep["same_counters"] = True
         _bit_for_bit(rep, n)
 
 

@@ -40,6 +40,9 @@ def _serial_total(x):
 
 _STATE = ("V", "beta", "theta", "mode", "P")
 _COUNTERS = ("n_steps", "n_rejected", "n_rhs", "n_trials")
+#: the RKC step controller's memory (TransportState since checkpoint format 3): without it a
+#: restart takes other steps than the uninterrupted run
+_CONTROLLER = ("rho", "rho_age", "rho_interval", "err_old", "h_old")
 
 
 def _state_from(ck, idx=None, n_array=None):
@@ -53,7 +56,9 @@ def _state_from(ck, idx=None, n_array=None):
         if n_array is not None and n_array > a.size:     # padding: copies, never read
             a = np.concatenate([a, np.repeat(a[:1], n_array - a.size)])
         arrs.append(np.ascontiguousarray(a))
-    return TransportState(*arrs, float(ck["t"]), float(ck["h"]), *(int(ck[k]) for k in _COUNTERS))
+    return TransportState(*arrs, float(ck["t"]), float(ck["h"]), *(int(ck[k]) for k in _COUNTERS),
+                          float(ck["rho"]), int(ck["rho_age"]), int(ck["rho_interval"]), float(ck["err_old"]),
+                          float(ck["h_old"]))
 
 
 def write_checkpoint(path, out) -> None:
@@ -61,14 +66,14 @@ def write_checkpoint(path, out) -> None:
     from pendular.io.atomic import atomic_write
 
     data = {k: out[k] for k in _STATE}
-    data.update({k: np.asarray(out[k]) for k in _COUNTERS + ("t", "h", "atol")})
+    data.update({k: np.asarray(out[k]) for k in _COUNTERS + _CONTROLLER + ("t", "h", "atol")})
     data["total0"] = np.asarray(out["total"][0])
     atomic_write(path, lambda f: np.savez(f, **data))
 
 
 def read_checkpoint(path) -> dict:
     """The dict of :func:`write_checkpoint`; any unreadable or incomplete file is one ConfigError."""
-    need = _STATE + _COUNTERS + ("t", "h", "atol", "total0")
+    need = _STATE + _COUNTERS + _CONTROLLER + ("t", "h", "atol", "total0")
     try:
         with np.load(path) as z:
             d = {k: (z[k] if z[k].ndim else z[k][()]) for k in z.files}
@@ -172,6 +177,7 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
     wall = time.perf_counter() - w0
     out = {"n_steps": st.n_steps, "n_rhs": st.n_rhs, "n_trials": st.n_trials,
            "n_rejected": st.n_rejected, "t": float(st.t), "h": float(st.h), "atol": atol, "wall_s": wall,
+           **{k: getattr(st, k) for k in _CONTROLLER},
            "total": totals, "volume_drift": (totals[-1] - totals[0]) / totals[0],
            "n_bridges": int(net.n_bridges), "ranks": 1 if comm is None else comm.Get_size()}
     names = _STATE
