@@ -299,7 +299,7 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
     from pendular import __version__
     from pendular.transport import IntegrationError
 
-    comm = _mpi_world(cfg, restart)
+    comm = _mpi_world(cfg)
     root = comm is None or comm.Get_rank() == 0
     if not root:          # rank 0 logs, writes and shows progress; the others only compute
         log, write = _quiet, False
@@ -354,20 +354,16 @@ def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,
     return res
 
 
-def _mpi_world(cfg, restart):
+def _mpi_world(cfg):
     """MPI.COMM_WORLD when launched by MPI with several ranks (mpi4py imported only then), else None.
 
-    Under MPI: the numba backend only, no checkpoints or restarts yet (one line each).
+    Under MPI: the numba backend only (one line otherwise).
     """
     from pendular.parallel.launch import world
 
     comm = world()
     if comm is None:
         return None
-    if restart is not None:
-        raise ConfigError("restart under MPI is not supported yet; restart serially (without mpiexec)")
-    if cfg.output.checkpoint:
-        raise ConfigError("output.checkpoint under MPI is not supported yet; run serially to checkpoint")
     if cfg.runtime.backend != "numba":
         raise ConfigError(f"runtime.backend = {cfg.runtime.backend!r} under MPI: only 'numba' runs on ranks")
     return comm

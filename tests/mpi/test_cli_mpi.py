@@ -89,7 +89,6 @@ def test_packing_on_two_ranks_prints_the_serial_summary(tmp_path):
 
 @pytest.mark.parametrize("extra, words", [
     (("--packing", DUMP, "--bridge-gap", 0.05), "ruptures under MPI are not supported yet"),
-    (("setup-b", "--L", 6, "--checkpoint", "ck.npz"), "checkpoint under MPI is not supported yet"),
     (("setup-b", "--L", 6, "--backend", "numpy"), "only 'numba' runs on ranks"),
 ])
 def test_what_mpi_does_not_run_yet_is_refused_in_one_line(tmp_path, extra, words):
@@ -107,3 +106,23 @@ def test_the_serial_cli_does_not_import_mpi4py():
     env = {k: v for k, v in _env().items() if not k.startswith(("PMI_", "OMPI_", "PMIX_", "MPI_LOCAL"))}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=str(ROOT))
     assert out.stdout.split() == ["True", "False"], out.stderr
+
+
+def test_a_checkpoint_written_on_two_ranks_is_the_serial_one_and_restarts_on_ranks(tmp_path):
+    from pendular.io.checkpoint import load_checkpoint
+
+    args = ("setup-b", "--L", 10, "--n-times", 10, "--checkpoint", "ck.npz", "--checkpoint-every", 1e9)
+    _ok(_pendular(tmp_path / "serial", *args, "--t-end", 1e-4, "--out", "run.nc", "--json"))
+    _ok(_pendular(tmp_path / "mpi", *args, "--t-end", 1e-4, "--out", "run.nc", "--json", n=2))
+    s = load_checkpoint(tmp_path / "serial" / "ck.npz").data
+    m = load_checkpoint(tmp_path / "mpi" / "ck.npz").data
+    for k in ("V", "beta", "theta", "mode", "P"):
+        assert np.array_equal(np.asarray(m["state"][k]), np.asarray(s["state"][k])), k
+    assert {k: v for k, v in m["state"].items() if np.ndim(v) == 0} == \
+        {k: v for k, v in s["state"].items() if np.ndim(v) == 0}
+    # continued to a later t_end: on 2 ranks from the 2-rank file, serially from the serial one
+    more = ("--restart", "ck.npz", "--t-end", 1e-3, "--out", "more.nc", "--json")
+    ser = _ok(_pendular(tmp_path / "serial", *more))
+    par = _ok(_pendular(tmp_path / "mpi", *more, n=2))
+    assert _close(par, ser) == [] and par["rhs_evaluations"] == ser["rhs_evaluations"]
+    assert abs(par["volume_drift"]) <= 1e-12 and par["t_end"] == 1e-3

@@ -406,6 +406,8 @@ class Simulation:
         ck_meta = dict(checkpoint_meta or {})
 
         def save(payload: dict) -> None:
+            if self.ranks is not None and not self.ranks.root:   # MPI: rank 0 writes the gathered state
+                return
             if checkpoint is not None:
                 try:
                     save_checkpoint(checkpoint, payload, ck_meta)
@@ -426,8 +428,6 @@ class Simulation:
         else:   # MPI: st is this rank's local state; self.state the global one, gathered at output times
             if not self._uniform and bool(np.any(np.asarray(self.network.S) > 0)):
                 raise ConfigError("ruptures under MPI are not supported yet; run serially or with --bridge-gap 0")
-            if checkpoint is not None or checkpoint_cb is not None:
-                raise ConfigError("checkpoints under MPI are not supported yet; run serially to checkpoint")
             pb = rk.problem(self.table, self.params, self.model, self.atol)
             st = rk.scatter(st)
         scheme = Scheme(pb)
@@ -474,7 +474,12 @@ class Simulation:
                         continue
                     if checkpoint_every is not None and (checkpoint is not None or checkpoint_cb is not None):
                         now = time.perf_counter()
-                        if now - last_ck >= checkpoint_every:
+                        due = now - last_ck >= checkpoint_every
+                        if rk is not None:    # one decision for all ranks (rank 0's clock); gather, rank 0 writes
+                            due = rk.comm.bcast(due, root=0)
+                            if due:
+                                rk.gather(st, self.state)
+                        if due:
                             save(self.payload())
                             last_ck = now
                 self._record(st if rk is None else rk.gather(st, self.state), observers)

@@ -69,16 +69,29 @@ def test_the_engine_on_one_stand_in_rank_records_the_serial_run(integrator, mode
         np.testing.assert_array_equal(one.dataset[v].values, ser.dataset[v].values, err_msg=v)
 
 
-def test_gap_bridges_and_checkpoints_are_refused_on_ranks(tmp_path):
+class _Comm1(_Comm):
+    def bcast(self, x, root=0):
+        return x
+
+
+def test_a_checkpoint_on_a_stand_in_rank_is_the_serial_one(tmp_path):
+    from pendular.io.checkpoint import load_checkpoint
+
+    _sim("network", "rkc").run(1e-4, checkpoint=tmp_path / "s.npz", checkpoint_every=0.0, progress=False)
     sim = _sim("network", "rkc")
-    sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
-    with pytest.raises(ConfigError, match="checkpoints under MPI are not supported yet"):
-        sim.run(1e-4, checkpoint=tmp_path / "ck.npz", progress=False)
+    sim.ranks = launch.Ranks(_Comm1(), sim._net, "network", MPI=MPI1)
+    sim.run(1e-4, checkpoint=tmp_path / "m.npz", checkpoint_every=0.0, progress=False)   # every step
+    s, m = (load_checkpoint(tmp_path / f).data for f in ("s.npz", "m.npz"))
+    for k in ("V", "beta", "theta", "mode", "P", "n_rhs", "rho", "h"):
+        assert np.array_equal(np.asarray(m["state"][k]), np.asarray(s["state"][k])), k
+
+
+def test_gap_bridges_are_refused_on_ranks():
     from pendular.network.core import make_network
 
     net = pendular.cubic_lattice(4)
     gap = make_network(net.explicit().bead_a, net.explicit().bead_b, net.n_beads,
-                                             S=np.full(net.n_bridges, 0.01), xi=np.ones(net.n_bridges))
+                       S=np.full(net.n_bridges, 0.01), xi=np.ones(net.n_bridges))
     sim = pendular.Simulation(gap, pendular.Hysteresis.from_degrees(7.0, 32.0))
     sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
     with pytest.raises(ConfigError, match="ruptures under MPI are not supported yet"):
