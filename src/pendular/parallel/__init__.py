@@ -10,8 +10,11 @@
   ghost pressures inside ``bead_sums``; global ``total``, ``rkc_error_sq``, ``stiffness``).
 - :mod:`~pendular.parallel.run`: a set-up B lattice or a packing integrated on all ranks and
   compared with the serial run (``python -m pendular.parallel.run``).
+- :mod:`~pendular.parallel.launch`: whether the process runs under an MPI launcher (environment
+  first, mpi4py only then) and :class:`~pendular.parallel.launch.Ranks`, the engine's hook that
+  ``pendular run`` sets under ``mpiexec -n N``.
 
 Importing this package imports neither mpi4py nor numba; both are imported where used.
 """
 
-__all__ = ["decompose", "reduce", "backend", "run"]
+__all__ = ["decompose", "reduce", "backend", "run", "launch"]

@@ -8,8 +8,8 @@ final state is gathered on rank 0); without, the plain numba backend on one proc
 
 What this prototype does not do yet (the engine's part): events (ruptures; ``pb.event`` is
 left unset, so a run whose bridges reach their rupture gap fails as a serial run without
-events would), the recorder's PDFs, checkpoints. The lead wires :func:`integrate` into
-``runs.py`` / the CLI.
+events would), the recorder's PDFs. ``pendular run`` under mpiexec goes through the engine
+instead (``parallel.launch.Ranks``); this driver stays for benchmarks and array comparisons.
 
 Entry for tests and benchmarks (prints one JSON line on rank 0)::
 
