@@ -90,7 +90,7 @@ def test_radii_checked_at_the_root():
 @pytest.mark.parametrize("args, words", [
     (["--theta", "100"], ["--theta = 100.0 deg", "[0, 89] deg"]),
     (["--theta", "-1"], ["--theta = -1.0 deg"]),
-    (["--beta", "100"], ["--beta = 100.0 deg", "(0, 85] deg"]),
+    (["--beta", "100"], ["--beta = 100.0 deg", "[5.73e-05, 85] deg"]),
     (["--beta", "0"], ["--beta = 0.0 deg"]),
     (["--beta", "0.5"], ["beta = 0.5 deg"]),                         # the solver's own message, in deg
     (["--theta", "20", "-S", "5"], ["theta = 20 deg", "S = 5.0"]),

@@ -25,6 +25,9 @@ THETA_ROUNDOFF = 1e-9
 """Pinned contact angles down to -THETA_ROUNDOFF [rad] count as theta = 0 within solver accuracy."""
 
 BETA_MAX = math.radians(85.0)
+#: Smallest filling angle taken [rad]: a bridge pinned below it holds V ~ (pi/2) beta^4 ~ 1e-24 R^3,
+#: far below the table (V_min = 1e-10); subnormal angles made the shooting divide by zero.
+BETA_MIN = 1e-6
 """Largest filling angle [rad] accepted (and returned) by the solvers."""
 
 __all__ = [
@@ -104,8 +107,8 @@ def solve_pinned(V: float, S: float, beta: float, *, tol: float = _pr.TOL) -> Br
     """
     V, S = _check_V_S(V, S)
     beta = check_angle("beta", beta, 0.0, BETA_MAX)
-    if beta == 0.0:
-        raise DomainError(f"beta = 0 rad is outside the allowed range (0, {BETA_MAX:.6g}] rad")
+    if not beta >= BETA_MIN:
+        raise DomainError(f"beta = {beta!r} rad is outside the allowed range [{BETA_MIN:g}, {BETA_MAX:.6g}] rad")
     out = _pr.pinned_nb(V, S, beta, -1.0, 0.0, tol)
     status = int(out[0])
     if status != 0:

@@ -50,9 +50,9 @@ def bridge(S, V, theta, beta, r1, r2, as_json):
     if theta is not None and not (0.0 <= theta <= math.degrees(_solver.THETA_MAX)):
         raise InputError(f"--theta = {theta!r} deg is outside the allowed range "
                          f"[0, {math.degrees(_solver.THETA_MAX):g}] deg")
-    if beta is not None and not (0.0 < beta <= math.degrees(_solver.BETA_MAX)):
+    if beta is not None and not (math.degrees(_solver.BETA_MIN) <= beta <= math.degrees(_solver.BETA_MAX)):
         raise InputError(f"--beta = {beta!r} deg is outside the allowed range "
-                         f"(0, {math.degrees(_solver.BETA_MAX):g}] deg")
+                         f"[{math.degrees(_solver.BETA_MIN):.3g}, {math.degrees(_solver.BETA_MAX):g}] deg")
     xi = scaling.derjaguin_xi(r1, r2)
     try:
         if theta is not None:
