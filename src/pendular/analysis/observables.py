@@ -31,7 +31,8 @@ def summary(V, P, theta, mode, total_V0=None) -> dict:
     """
     n = V.shape[0]
     tot = float(np.sum(V))
-    counts = np.bincount((mode.astype(np.int64) + 1), minlength=3)
+    # counted without an int64 copy of the modes (16 B per bridge of temporaries at 1e7+ bridges)
+    counts = [np.count_nonzero(mode == k) for k in (-1, 0, 1)]
     return {
         "mean_V": tot / n, "mean_P": float(np.mean(P)), "sigma_v2": float(np.var(V)),
         "sigma_p2": float(np.var(P)), "total_V": tot,
