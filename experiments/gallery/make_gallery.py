@@ -208,8 +208,19 @@ def write_markdown(out: dict, args) -> Path:
         elif key == "fig2":
             lines += ["Mode switches: " + "; ".join(f"V = {_fmt(m['V'])} R0^3, P = {_fmt(m['P'])} γ/R0 → mode "
                                                     f"{m['to_mode']:+d}" for m in n) + ".", ""]
+    lines += beyond_the_paper()
     text = "\n".join(lines)
     return atomic_write(ROOT / "docs" / "gallery.md", lambda fh: fh.write(text.encode()))
+
+
+def beyond_the_paper() -> list[str]:
+    """The entries of experiments that go beyond the paper's figures, each kept by its experiment as
+    ``experiments/<name>/gallery_entry.md`` (image link relative to docs/, caption), in folder order.
+    They are made by their own scripts, so regenerating the paper's figures keeps them."""
+    lines: list[str] = []
+    for f in sorted((ROOT / "experiments").glob("*/gallery_entry.md")):
+        lines += [f.read_text().strip(), ""]
+    return lines
 
 
 if __name__ == "__main__":
