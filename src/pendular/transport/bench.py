@@ -19,7 +19,8 @@ def _work_bytes(net, integrator):
 
 
 def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, theta_a_deg=32.0,
-          mean_volume=0.02, seed=1, backend="numba", threads=None, fast_path=True) -> dict:
+          mean_volume=0.02, seed=1, backend="numba", threads=None, fast_path=True,
+          roof=True) -> dict:
     """Bridge-steps per second of one full flux evaluation on the L^3 lattice, and bytes per bridge.
 
     One flux evaluation = bead sums + the RKC stage update + the hysteresis trial of
@@ -32,6 +33,12 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
     bytes_per_bridge (state + network + integrator work arrays), state_bytes_per_bridge,
     compile_s (first call, from the numba cache if warm), setup_s, threads, fast_path (whether
     the S = 0 fast trial of ``bridge.fastpath`` ran; ``fast_path=False`` forces the general path).
+    With ``roof`` (and the numba backend), also roof_bridge_steps_per_s: the memory-roof probe
+    (``transport._roof.roof_step``, the kernels of the project's ``roofline_lattice.py``: P =
+    -sqrt(2 pi / V), bead sums, an Euler update; same threads) on the same lattice, timed in
+    the same rounds as the stage (stage, probe, stage, probe, ...), and ratio_to_roof =
+    bridge_steps_per_s / roof_bridge_steps_per_s (medians of the rounds). The probe holds
+    its own V, P (n,) and bead sums while it runs (not counted in bytes_per_bridge).
     """
     from pendular.network import cubic_lattice
 
@@ -41,8 +48,24 @@ def bench(L=100, *, repeats=5, integrator="rkc", table=None, theta_r_deg=7.0, th
     out = _measure(net, time.perf_counter() - t0, repeats=repeats, integrator=integrator,
                    table=table, theta_r_deg=theta_r_deg, theta_a_deg=theta_a_deg,
                    mean_volume=mean_volume, seed=seed, backend=backend, threads=threads,
-                   fast_path=fast_path)
+                   fast_path=fast_path, roof=roof and backend == "numba")
     return {"L": int(L), **out}
+
+
+def _roof_probe(net):
+    """A callable: one memory-roof probe stage on the lattice ``net`` (its own arrays, seed 0)."""
+    from pendular.transport._roof import roof_step
+
+    L = int(net.lattice_L)
+    rng = np.random.Generator(np.random.PCG64(0))
+    V = rng.exponential(0.02, (L, L, L, 3)) + 1e-3
+    P = np.empty_like(V)
+    B = np.empty((L, L, L))
+    roof_step(V, P, B, L, 1e-9)    # compiles (or loads) the probe
+
+    def step():
+        roof_step(V, P, B, L, 1e-9)
+    return step
 
 
 def bench_packing(path, *, bridge_gap=0.0, repeats=5, integrator="rkc", table=None,
@@ -58,7 +81,8 @@ def bench_packing(path, *, bridge_gap=0.0, repeats=5, integrator="rkc", table=No
     the gap law of ``bridge.gaplaw`` at the drawn volumes; the rest take the general law),
     gap_fallback (the fraction of the gap bridges off the gap law), and, with ``lattice``,
     lattice_bridge_steps_per_s of the L^3 lattice with 3 L^3 closest to the packing's bridge count, measured in the same call, and
-    ratio_to_lattice = bridge_steps_per_s / lattice_bridge_steps_per_s. Gap bridges
+    ratio_to_lattice = bridge_steps_per_s / lattice_bridge_steps_per_s; roof_bridge_steps_per_s
+    is that lattice's roof probe and ratio_to_roof the packing's bridge_steps_per_s over it. Gap bridges
     whose drawn volume cannot span their gap (beyond the rupture gap at theta_a) are left
     out, as a run ruptures them first (counted in n_beyond_rupture).
     """
@@ -87,6 +111,9 @@ def bench_packing(path, *, bridge_gap=0.0, repeats=5, integrator="rkc", table=No
         lat = bench(L, **kw)
         res["lattice_bridge_steps_per_s"] = lat["bridge_steps_per_s"]
         res["ratio_to_lattice"] = out["bridge_steps_per_s"] / lat["bridge_steps_per_s"]
+        if "roof_bridge_steps_per_s" in lat:    # the packing against the lattice's roof probe
+            res["roof_bridge_steps_per_s"] = lat["roof_bridge_steps_per_s"]
+            res["ratio_to_roof"] = out["bridge_steps_per_s"] / lat["roof_bridge_steps_per_s"]
     return res
 
 
@@ -132,7 +159,7 @@ def _existing_bridges(net, table, mean_volume, seed, theta_a):
 
 
 def _measure(net, setup_s, *, repeats, integrator, table, theta_r_deg, theta_a_deg, mean_volume,
-             seed, backend, threads, fast_path, volumes=None) -> dict:
+             seed, backend, threads, fast_path, volumes=None, roof=False) -> dict:
     """The figures of :func:`bench` on the network ``net`` (a lattice or any BridgeNetwork)."""
     import numba
 
@@ -182,7 +209,9 @@ def _measure(net, setup_s, *, repeats, integrator, table, theta_r_deg, theta_a_d
             raise RuntimeError(f"bench trial failed at bridge {bad}")
         # measured before anything else could build an explicit incidence of the lattice
         bytes_total = st.nbytes() + net.nbytes() + _work_bytes(net, integrator)
+        probe = _roof_probe(net) if roof else None
         walls = []
+        walls_r = []
         for _ in range(int(repeats)):
             # one RKC stage as the integrator runs it: bead sums, then the stage update and
             # the next trial (one fused pass on the lattice with the fast path)
@@ -193,6 +222,10 @@ def _measure(net, setup_s, *, repeats, integrator, table, theta_r_deg, theta_a_d
             walls.append(time.perf_counter() - t1)
             if bad >= 0:
                 raise RuntimeError(f"bench trial failed at bridge {bad}")
+            if probe is not None:   # the roof probe in the same rounds (interleaved)
+                t1 = time.perf_counter()
+                probe()
+                walls_r.append(time.perf_counter() - t1)
         w = float(np.median(walls))
         F1 = np.zeros(net.n_bridges)
         walls_t = []
@@ -210,6 +243,8 @@ def _measure(net, setup_s, *, repeats, integrator, table, theta_r_deg, theta_a_d
                 "state_bytes_per_bridge": st.nbytes() / n,
                 "compile_s": compile_s, "setup_s": setup_s, "fast_path": pb.fast is not None,
                 "fast_build_s": fast_build_s, "threads": int(numba.get_num_threads()),
+                **({"roof_bridge_steps_per_s": n / float(np.median(walls_r)),
+                    "ratio_to_roof": float(np.median(walls_r)) / w} if walls_r else {}),
                 "fractions": {"advancing": float(np.mean(st.mode == 1)),
                               "pinned": float(np.mean(st.mode == 0)),
                               "receding": float(np.mean(st.mode == -1))}}
