@@ -133,6 +133,10 @@ class CDParams:
     and the final settling need as many or more, each relaxed sweep costs
     about a quarter more, and a 1000-bead preparation formed half as many
     bridges while shaking, which is not yet understood (see DESIGN.md).
+    gap_tol: > 0 (R0) adds a second stopping test, the largest normal-velocity
+    residual of a sweep times dt at most gap_tol (the interpenetration or
+    spurious separation left at one contact; see
+    :mod:`pendular.particles.gauss_seidel`); 0, the default, uses ``tol`` only.
     """
 
     dt: float = 0.01
@@ -146,6 +150,7 @@ class CDParams:
     skin: float = 0.3
     ordering: str = "key"
     relax: float = 1.0
+    gap_tol: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
@@ -161,6 +166,7 @@ class CDParams:
         if self.ordering not in ("key", "slabs"):
             raise DomainError(f"ordering = {self.ordering!r} is not one of 'key', 'slabs'")
         check_range("relax", self.relax, 0.0, 2.0, lo_open=True, hi_open=True)
+        check_range("gap_tol", self.gap_tol, 0.0, 1.0, unit="R0")
 
 
 @dataclass
@@ -231,12 +237,12 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
         Ps = P[perm]
         solve = gs_solve_slabs_nb if numba.get_num_threads() > 1 else gs_solve_slabs_serial_nb
         sweeps, res = solve(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
-                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds, p.relax)
+                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds, p.relax, p.gap_tol)
         P[perm] = Ps
     else:
         solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
         sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
-                            p.mu, p.tol, p.max_iter, P, p.relax)
+                            p.mu, p.tol, p.max_iter, P, p.relax, p.gap_tol)
     b.x += dt * b.v
     b.x[:, 0] %= sys.box.lx
     b.x[:, 1] %= sys.box.ly

@@ -19,7 +19,18 @@ a_n = 1/m_i + 1/m_j and a_t = a_n + r_i^2/I_i + r_j^2/I_j (I = 2/5 m r^2 gives
 a_t = 7/2 a_n), so the single-contact solution is closed-form.
 
 Sweeps stop when the relative change of impulses in a sweep,
-sum_k |P_k^new - P_k^old| / sum_k |P_k^new|, falls below ``tol``.
+sum_k |P_k^new - P_k^old| / sum_k |P_k^new| (|.| the sum of the absolute
+components: an L1 norm over all contacts, so the heavily loaded contacts at
+the bottom of a bed dominate it), falls below ``tol``, and, where
+``gap_tol`` > 0, the largest normal-velocity residual of the sweep times dt
+is at most ``gap_tol`` (a length in R0: the largest interpenetration, or
+spurious separation, the step can leave at one contact). The residual of
+contact k is taken when the sweep reaches it, before its update:
+|u_n - (-S/dt)| where P_n > 0 (complementarity), max(0, -S/dt - u_n) where
+P_n = 0 (penetration), the maximum norm over the contacts, as in the
+interpenetration check of Radjai & Richefeu 2009 (Mech. Mater. 41, 715) and
+the velocity-residual criteria of NSCD codes (Jean 1999). With gap_tol = 0
+(the default) only ``tol`` counts, as before.
 
 Over-relaxation (``omega`` in (1, 2)): each contact's exact update q is
 replaced by P + omega (q - P), projected back onto the admissible set
@@ -130,7 +141,8 @@ def _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P):
 
 @jit
 def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k, target_k, omega):
-    """One Gauss-Seidel pass over contacts k0 <= k < k1; returns (sum |dP|, sum |P|).
+    """One Gauss-Seidel pass over contacts k0 <= k < k1; returns (sum |dP|, sum |P|, largest
+    normal-velocity residual before the updates, see the module docstring).
 
     Each contact's exact single-contact solution q (all other impulses
     frozen) is over-relaxed to P + omega (q - P) and projected back onto the
@@ -139,6 +151,7 @@ def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k
     """
     dsum = 0.0
     psum = 0.0
+    vres = 0.0
     for k in range(k0, k1):
         i = ci[k]
         j = cj[k]
@@ -158,6 +171,13 @@ def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k
         at = at_k[k]
         px, py, pz = P[k, 0], P[k, 1], P[k, 2]
         pn = px * nx + py * ny + pz * nz
+        du = ux * nx + uy * ny + uz * nz - target_k[k]
+        if pn > 0.0:
+            du = abs(du)
+        else:
+            du = -du
+        if du > vres:
+            vres = du
         # u0: relative velocity without this contact's own impulse
         u0x = ux - at * px - (an - at) * pn * nx
         u0y = uy - at * py - (an - at) * pn * ny
@@ -209,11 +229,12 @@ def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k
             w[i, 0] += c * (ny * dz - nz * dy)
             w[i, 1] += c * (nz * dx - nx * dz)
             w[i, 2] += c * (nx * dy - ny * dx)
-    return dsum, psum
+    return dsum, psum, vres
 
 
 @jit
-def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0):
+def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0,
+                gap_tol=0.0):
     """Solve the contact impulses in place; returns (sweeps, relative change).
 
     ci, cj: (m,) contact beads (ci = -1 wall); nrm: (m, 3); gap: (m,);
@@ -221,7 +242,8 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
     end-of-step values on entry and the constrained values on exit;
     inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit;
     omega: relaxation factor of each contact update (1: Gauss-Seidel, in (1, 2):
-    projected successive over-relaxation, see the module docstring).
+    projected successive over-relaxation, see the module docstring);
+    gap_tol: > 0 adds the residual test (largest normal-velocity residual x dt <= gap_tol, R0).
     """
     m = ci.shape[0]
     an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
@@ -230,16 +252,17 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
     it = 0
     while it < max_iter:
         it += 1
-        dsum, psum = _sweep(0, m, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k, target_k, omega)
+        dsum, psum, vres = _sweep(0, m, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k, target_k,
+                                  omega)
         rel = _relative_change(dsum, psum, omega)
-        if rel <= tol:
+        if rel <= tol and (gap_tol <= 0.0 or vres * dt <= gap_tol):
             break
     return it, rel
 
 
 @pjit
 def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds,
-                      omega=1.0):
+                      omega=1.0, gap_tol=0.0):
     """:func:`gs_solve_nb` with the slabs of one parity swept in parallel.
 
     The contacts come grouped by slab: slab s holds contacts bounds[s] <= k <
@@ -254,31 +277,34 @@ def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, t
     _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     ds = np.zeros(nslab)
     ps = np.zeros(nslab)
+    vs = np.zeros(nslab)
     neven = (nslab + 1) // 2
     rel = 0.0
     it = 0
     while it < max_iter:
         it += 1
         for s in prange(neven):
-            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+            ds[s], ps[s], vs[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
                                   P, an_k, at_k, target_k, omega)
         for s in prange(neven, nslab):
-            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+            ds[s], ps[s], vs[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
                                   P, an_k, at_k, target_k, omega)
         dsum = 0.0
         psum = 0.0
+        vres = 0.0
         for s in range(nslab):
             dsum += ds[s]
             psum += ps[s]
+            vres = max(vres, vs[s])
         rel = _relative_change(dsum, psum, omega)
-        if rel <= tol:
+        if rel <= tol and (gap_tol <= 0.0 or vres * dt <= gap_tol):
             break
     return it, rel
 
 
 @jit
 def gs_solve_slabs_serial_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds,
-                             omega=1.0):
+                             omega=1.0, gap_tol=0.0):
     """:func:`gs_solve_slabs_nb` compiled without threads (the same bits, none of the cost of
     starting parallel loops): for runs on one thread."""
     nslab = bounds.shape[0] - 1
@@ -286,24 +312,27 @@ def gs_solve_slabs_serial_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt
     _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     ds = np.zeros(nslab)
     ps = np.zeros(nslab)
+    vs = np.zeros(nslab)
     neven = (nslab + 1) // 2
     rel = 0.0
     it = 0
     while it < max_iter:
         it += 1
         for s in range(neven):
-            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+            ds[s], ps[s], vs[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
                                   P, an_k, at_k, target_k, omega)
         for s in range(neven, nslab):
-            ds[s], ps[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
+            ds[s], ps[s], vs[s] = _sweep(bounds[s], bounds[s + 1], ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu,
                                   P, an_k, at_k, target_k, omega)
         dsum = 0.0
         psum = 0.0
+        vres = 0.0
         for s in range(nslab):
             dsum += ds[s]
             psum += ps[s]
+            vres = max(vres, vs[s])
         rel = _relative_change(dsum, psum, omega)
-        if rel <= tol:
+        if rel <= tol and (gap_tol <= 0.0 or vres * dt <= gap_tol):
             break
     return it, rel
 
@@ -362,7 +391,8 @@ def _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall):
     return u
 
 
-def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0):
+def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0,
+                   gap_tol=0.0):
     """Plain NumPy twin of :func:`gs_solve_nb` (same arguments, same in-place semantics)."""
 
     def apply(k, dP):
@@ -379,9 +409,11 @@ def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol,
     rel, it = 0.0, 0
     while it < max_iter:
         it += 1
-        dsum = psum = 0.0
+        dsum = psum = vres = 0.0
         for k in range(m):
             i, j, n = ci[k], cj[k], nrm[k]
+            un = _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall) @ n + gap[k] / dt
+            vres = max(vres, abs(un) if P[k] @ n > 0.0 else -un)
             an = inv_m[j] + (inv_m[i] if i >= 0 else 0.0)
             at = an + r[j] ** 2 * inv_I[j] + (r[i] ** 2 * inv_I[i] if i >= 0 else 0.0)
             Wk = an * np.outer(n, n) + at * (np.eye(3) - np.outer(n, n))
@@ -414,6 +446,6 @@ def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol,
             psum += np.abs(q).sum()
             apply(k, dP)
         rel = _relative_change(dsum, psum, omega)
-        if rel <= tol:
+        if rel <= tol and (gap_tol <= 0.0 or vres * dt <= gap_tol):
             break
     return it, rel
