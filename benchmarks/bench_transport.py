@@ -1,7 +1,7 @@
 """Transport engine benchmarks (figures, not tests).
 
     python benchmarks/bench_transport.py [--L 100] [--tts-L 50] [--tts-wall 300] [--threads N]
-                                         [--integrators rkc,euler] [--reference]
+                                         [--integrators rkc,euler] [--reference] [--rkc2-only]
     python benchmarks/bench_transport.py --tile-packing DUMP NX NY OUT.csv
 
 The second form writes a big packing for ``pendular bench --packing``: the
@@ -22,7 +22,9 @@ Beside each figure it prints the memory-roof probe measured in the same run (the
 lattice stage of ``../shared/tools/roofline_lattice.py`` next to the repository, or the script named by
 ``PENDULAR_ROOF_PROBE``), as ``roof_bridge_steps_per_s`` and the ratio ``fraction_of_roof``; a time to
 solution also in roof-step times (wall x roof / bridges). Without the probe those keys are absent and
-a line says so.
+a line says so. ``--rkc2-only`` also runs the "rkc" time to solution without RKC2's first-order
+landing steps (``RKC2.ORDER1_STAGES = 0``: the scheme before session 8's change) as ``tts_rkc2_only``,
+the two interleaved in the same sitting, with their flux evaluations.
 """
 
 import argparse
@@ -106,6 +108,8 @@ def main():
     ap.add_argument("--integrators", default="rkc,euler")
     ap.add_argument("--reference", action="store_true",
                     help="time to solution also on the general (non-fast) trial path")
+    ap.add_argument("--rkc2-only", action="store_true",
+                    help="also time rkc without its first-order landing steps (RKC2.ORDER1_STAGES = 0)")
     a = ap.parse_args()
     tab = get_table(progress=False)
     out = {}
@@ -116,10 +120,21 @@ def main():
         print(json.dumps(out[key], indent=1), flush=True)
     if not a.skip_tts:
         for fast in (True, False) if a.reference else (True,):
-            for name in a.integrators.split(","):
+            names = a.integrators.split(",")
+            if a.rkc2_only and "rkc" in names:
+                names.insert(names.index("rkc") + 1, "rkc2_only")
+            for name in names:
+                from pendular.transport.integrators import RKC2
+
+                kept = RKC2.ORDER1_STAGES
+                if name == "rkc2_only":
+                    RKC2.ORDER1_STAGES = 0
                 t0 = time.perf_counter()
-                r = time_to_solution(a.tts_L, integrator=name, table=tab, wall_limit=a.tts_wall,
-                                     fast_path=fast)
+                try:
+                    r = time_to_solution(a.tts_L, integrator="rkc" if name == "rkc2_only" else name, table=tab,
+                                         wall_limit=a.tts_wall, fast_path=fast)
+                finally:
+                    RKC2.ORDER1_STAGES = kept
                 r["measured_wall_s"] = time.perf_counter() - t0
                 rf = roof(a.tts_L, a.threads)
                 if rf is not None and r.get("n_bridges"):

@@ -28,7 +28,8 @@ itself, evaluates it at every step.
 
 Moving gaps: with ``TransportProblem.gaps`` set, the trial pressures of a stage are taken at
 the gaps of that stage's time (``TransportProblem.at_time``; RKC: t + c_j h, :func:`rkc_abscissae`;
-the commit at t + h, with the last stage's gaps, so first-same-as-last still holds bit for bit),
+the commit at t + h, with the last stage's gaps, so first-same-as-last still holds bit for bit;
+RKC2 takes no first-order landing steps then),
 and the stiffness bound and restored pressures at the committed time. The flux is a function of
 the pressures only, so conservation is unchanged.
 
@@ -47,7 +48,8 @@ from pendular.backends.protocol import FAIL_NONFINITE, FAIL_TABLE, FAIL_VOLUME
 from pendular.errors import ConfigError
 from pendular.transport.state import IntegrationError
 
-__all__ = ["INTEGRATORS", "register", "get_integrator", "TransportProblem", "rkc_coefficients", "rkc_abscissae"]
+__all__ = ["INTEGRATORS", "register", "get_integrator", "TransportProblem", "rkc_coefficients", "rkc1_coefficients",
+           "rkc_abscissae"]
 
 INTEGRATORS: dict = {}
 
@@ -364,6 +366,39 @@ def rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
     return b[1] * w1, mu, nu, mut, gt, (w0 + 1.0) * ddT[s] / dT[s]
 
 
+def rkc1_coefficients(s: int, eps: float = 0.05):
+    """Coefficients of the s-stage first-order (damped) Runge-Kutta-Chebyshev method (s >= 2).
+
+    Returns (mut1, mu, nu, mut, gt, beta_s) in the form of :func:`rkc_coefficients` (gt = 0:
+    no F0 term): R_j(z) = T_j(w0 + w1 z) / T_j(w0), w0 = 1 + eps / s^2, w1 = T_s(w0) / T_s'(w0),
+    so b_j = 1 / T_j(w0), mut1 = w1 / w0, mu_j = 2 w0 b_j / b_{j-1}, nu_j = -b_j / b_{j-2},
+    mut_j = 2 w1 b_j / b_{j-1} (1 - mu_j - nu_j = 0). The real stability interval is
+    [-beta_s, 0], beta_s = (1 + w0) / w1, about (2 - 4 eps / 3) s^2 = 1.93 s^2: three times
+    that of RKC2 at the same s. Verwer, Hundsdorfer & Sommeijer, Numer. Math. 57, 157 (1990);
+    Verwer, Sommeijer & Hundsdorfer, J. Comput. Phys. 201, 61 (2004), damping eps = 0.05.
+    """
+    if s < 2:
+        raise ConfigError(f"RKC1 stage count s = {s} is outside the allowed range [2, inf)")
+    w0 = 1.0 + eps / (s * s)
+    T = np.zeros(s + 1)
+    dT = np.zeros(s + 1)
+    T[0], T[1] = 1.0, w0
+    dT[1] = 1.0
+    for j in range(2, s + 1):
+        T[j] = 2.0 * w0 * T[j - 1] - T[j - 2]
+        dT[j] = 2.0 * T[j - 1] + 2.0 * w0 * dT[j - 1] - dT[j - 2]
+    w1 = T[s] / dT[s]
+    b = 1.0 / T
+    mu = np.zeros(s + 1)
+    nu = np.zeros(s + 1)
+    mut = np.zeros(s + 1)
+    for j in range(2, s + 1):
+        mu[j] = 2.0 * w0 * b[j] / b[j - 1]
+        nu[j] = -b[j] / b[j - 2]
+        mut[j] = 2.0 * w1 * b[j] / b[j - 1]
+    return w1 / w0, mu, nu, mut, np.zeros(s + 1), (1.0 + w0) / w1
+
+
 def rkc_abscissae(s: int) -> np.ndarray:
     """Stage times c_j (j = 0..s, in units of the step) of :func:`rkc_coefficients` (s).
 
@@ -385,6 +420,33 @@ def _stages(h, rho):
     return max(2, 1 + int(math.sqrt(1.0 + 1.54 * h * rho)))
 
 
+def _reach(s):
+    """The largest h rho that :func:`_stages` still gives s stages for ((s^2 - 1) / 1.54, just below;
+    it lies below the exact stability interval beta_s of :func:`rkc_coefficients` for every s >= 2)."""
+    return (s * s - 1.0) / 1.54 * (1.0 - 1e-12)
+
+
+def _step_cost(h, rho, overhead):
+    """Estimated cost of one RKC2 step of length h: its stages (flux evaluations) + ``overhead``."""
+    return _stages(h, rho) + overhead
+
+
+def _fill_stages(h, rho, overhead):
+    """The step length <= h with the least estimated cost per unit time (stages + overhead) / h.
+
+    The stage count is a step function of h rho, so a step just past a threshold pays for a whole
+    stage it barely uses: with h rho = 2.1 three stages are needed, while h rho = 1.95 (7 % shorter)
+    needs two, a third less work per unit time. Only the next lower count is worth trying.
+    """
+    s = _stages(h, rho)
+    if s <= 2 or not rho > 0.0:
+        return h
+    h_low = _reach(s - 1) / rho
+    if h_low < h and (s - 1 + overhead) * h < (s + overhead) * h_low:
+        return h_low
+    return h
+
+
 @register("rkc", "RKC2: Sommeijer, Shampine & Verwer, J. Comput. Appl. Math. 88, 315 (1998)")
 class RKC2:
     """Second-order Runge-Kutta-Chebyshev with adaptive stage count and error control.
@@ -399,7 +461,21 @@ class RKC2:
     step), a rejected one is retried at h max(0.1, 0.8 err^-1/3). Steps that would
     make a volume <= 0 in any stage are rejected and halved. A step is stretched
     by up to ``STRETCH`` to land on the next output time instead of leaving a
-    short remainder. Per accepted step: s - 1 fused stage + trial passes, one trial
+    short remainder (or, within twice that, split in two equal steps where that is
+    estimated cheaper), and a step whose h rho lies just past a stage-count threshold
+    is shortened to the threshold when that costs less per unit time (:func:`_fill_stages`).
+
+    First-order landing steps: a step shortened to land on t_stop (an output time) has
+    error to spare, and when RKC2 would need at least ``ORDER1_STAGES`` stages it is
+    tried with RKC1 (:func:`rkc1_coefficients`: stability interval 1.93 s^2 instead of
+    0.653 s^2, so 0.58 times the stages). Its error estimate is the same kernel's
+    trapezoidal defect, which for a first-order step is its leading local error term
+    (c2 - 1/2) h^2 y''; the step is accepted at err <= 1 like any other, and a rejected
+    RKC1 step is retried at the same h with RKC2. Such steps do not enter the controller's
+    memory (a landing step never does); the next proposal is h 0.8 err^-1/2 (or the kept
+    proposal). On set-up B late times are output-limited (one step per output interval,
+    err ~ 0.05 with RKC2), so most of the late flux evaluations go this way.
+    Per accepted step: s - 1 fused stage + trial passes, one trial
     (stage 1), one flux for the error estimate, which is also the next step's F0
     (first same as last: the commit's pressures are the trial's at the same
     volumes, bit for bit), the commit, and a stiffness bound only every
@@ -418,6 +494,14 @@ class RKC2:
     #: (L = 30 to t = 1: 82 bounds for 161 steps; also keeping a falling bound while it gives
     #: the same stage count took 44 bounds but 170 steps and 1657 fluxes, no gain)
     RHO_STEADY = 0.9
+    #: fixed cost of a step besides its s flux evaluations, in flux-evaluation units, for choosing
+    #: step lengths by cost per unit time (the stage-1 trial and the commit are trial passes)
+    STEP_OVERHEAD = 0.0
+    #: a step shortened to land on t_stop is tried with RKC1 when RKC2 would need at least this
+    #: many stages (0 = never). L = 20 to t = 1: 1203 fluxes against 1509 without RKC1; keeping
+    #: RKC2 for 4 steps after a rejected RKC1 step took 1171, but that memory is not in the
+    #: state, so a restart would not be bit for bit
+    ORDER1_STAGES = 8
 
     def __init__(self, problem: TransportProblem):
         n = problem.net.n_bridges
@@ -428,14 +512,25 @@ class RKC2:
         self._coef = {}
         self._absc = {}
         self._f0_ok = False     # F0 holds F(V) of the committed state (first same as last)
+        self._filled = -1.0     # the step length when _plan shortened it to fill its stages
 
-    def _coefficients(self, s):
-        c = self._coef.get(s)
+    def _coefficients(self, s, order=2):
+        c = self._coef.get((s, order))
         if c is None:
             if len(self._coef) > 256:
                 self._coef.clear()
-            c = self._coef[s] = rkc_coefficients(s)
+            c = self._coef[(s, order)] = rkc_coefficients(s) if order == 2 else rkc1_coefficients(s)
         return c
+
+    def _stages1(self, h, rho):
+        """RKC1 stages for a step h at stiffness bound rho: the fewest s >= 2 with beta_s >= h rho."""
+        x = h * rho
+        s = max(2, int(math.ceil(math.sqrt(x / 1.93))))
+        while self._coefficients(s, 1)[5] < x:
+            s += 1
+        while s > 2 and self._coefficients(s - 1, 1)[5] >= x:
+            s -= 1
+        return s
 
     def _abscissae(self, s):
         c = self._absc.get(s)
@@ -445,12 +540,13 @@ class RKC2:
             c = self._absc[s] = rkc_abscissae(s)
         return c
 
-    def _attempt(self, st, h, s, t_new):
-        """One RKC step of size h with s stages, ending at t_new (= t + h, or t_stop when within
-        round-off of it); returns (err or None on failure, bad, code)."""
+    def _attempt(self, st, h, s, t_new, order=2):
+        """One RKC step (RKC2, or RKC1 with ``order`` = 1: static gaps only) of size h with s stages,
+        ending at t_new (= t + h, or t_stop when within round-off of it); returns (err or None on
+        failure, bad, code)."""
         pb = self.pb
         be = pb.backend
-        mut1, mu, nu, mut, gt, _ = self._coefficients(s)
+        mut1, mu, nu, mut, gt, _ = self._coefficients(s, order)
         moving = pb.gaps is not None
         c = self._abscissae(s) if moving else None
         Dprev, Dcur = self.Da, self.Db
@@ -481,8 +577,34 @@ class RKC2:
         atol = pb.atol
         err = math.sqrt(be.rkc_error_sq(st.V, Dprev, self.F0, Dcur, h, atol, pb.params.rtol)
                         / pb.n_global)
+        if order == 1:
+            # the kernel's estimate is 0.8 x the trapezoidal defect D - h (F0 + F1) / 2, which for a
+            # first-order step is its local error to leading order, (c2 - 1/2) h^2 y''
+            err /= 0.8
         self._Ds = Dprev
         return err, -1, 0
+
+    def _plan(self, h_prop, left, rho, h_max):
+        """The length of the next step from the controller's proposal ``h_prop`` and the time ``left``
+        to t_stop (sets ``_filled`` to the length when it was shortened by :func:`_fill_stages`).
+
+        Within ``STRETCH`` of t_stop the step lands on it (never beyond ``h_max``, a hard limit).
+        Within twice that, two equal steps replace a full one and a short remainder when that is
+        estimated cheaper (:func:`_step_cost`, the remainder at the same stiffness bound). Otherwise
+        the proposal, shortened to the step with the least cost per unit time of its stage count.
+        """
+        self._filled = -1.0
+        reach = min(self.STRETCH * h_prop, h_max)
+        if left <= reach:
+            return left
+        c = self.STEP_OVERHEAD
+        if left <= 2.0 * reach and left - h_prop <= reach:
+            if 2.0 * _step_cost(0.5 * left, rho, c) < _step_cost(h_prop, rho, c) + _step_cost(left - h_prop, rho, c):
+                return 0.5 * left
+        h = _fill_stages(h_prop, rho, c)
+        if h < h_prop:
+            self._filled = h
+        return h
 
     def _fresh_bound(self, st, rejected=False):
         """A new stiffness bound at the committed state; adapts how long the next one is kept."""
@@ -503,26 +625,34 @@ class RKC2:
         rho = self._fresh_bound(st) if fresh else st.rho
         h_prop = min(st.h if st.h > 0 else (1.0 / rho if rho > 0 else t_stop - st.t), p.h_max)
         left = t_stop - st.t
-        h = left if left <= min(self.STRETCH * h_prop, p.h_max) else h_prop   # h_max stays a hard limit
-        by_stop = h < h_prop      # shortened only to land on t_stop
+        h = self._plan(h_prop, left, rho, p.h_max)
+        by_stop = h < h_prop and h != self._filled   # shortened only to land on t_stop
         last_bad, last_code, last_err = -1, 0, math.nan   # why the last attempt was rejected (diagnostics)
+        order = 2
+        if (by_stop and self.ORDER1_STAGES and pb.gaps is None
+                and _stages(h, rho) >= self.ORDER1_STAGES and self._stages1(h, rho) <= p.s_max):
+            order = 1     # a step shortened to land on t_stop has error to spare (see the class doc)
         while True:
             if not (h > 1e-14 * max(abs(st.t), 1e-300)) or not math.isfinite(h):
                 pb.restore_pressures(st)
                 why = _underflow_reason(st, p, last_bad, last_code, last_err, rho, pb)
                 raise IntegrationError(f"RKC step size underflow (h = {h:g}) at t = {st.t:.9g}: {why}",
                                        t=st.t, index=-1, reason=f"step size underflow: {why}")
-            s = _stages(h, rho)
+            s = _stages(h, rho) if order == 2 else self._stages1(h, rho)
             if s > p.s_max:
                 s = int(p.s_max)
                 beta_s = self._coefficients(s)[5]
                 h = 0.95 * beta_s / rho
                 by_stop = False
             t_new = _advance_time(st, h, t_stop)
-            err, bad, code = self._attempt(st, h, s, t_new)
+            err, bad, code = self._attempt(st, h, s, t_new, order)
             last_bad, last_code, last_err = (bad, code, math.nan) if err is None else (-1, 0, err)
             if err is not None and err <= 1.0:
                 break
+            if order == 1:    # the same step with RKC2
+                order = 2
+                st.n_rejected += 1
+                continue
             if err is None:
                 pb.check_event(st, bad, code)
                 if code == FAIL_NONFINITE:
@@ -537,7 +667,9 @@ class RKC2:
                 pb.restore_pressures(st)
                 rho = self._fresh_bound(st, rejected=True)
                 fresh = True
-        if st.err_old > 0.0 and st.h_old > 0.0:
+        if order == 1:
+            fac = 0.8 / math.sqrt(err) if err > 0 else 10.0
+        elif st.err_old > 0.0 and st.h_old > 0.0:
             fac = 0.8 * (h / st.h_old) * st.err_old ** (1.0 / 3.0) / max(err, 1e-300) ** (2.0 / 3.0)
         else:
             fac = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
@@ -555,5 +687,6 @@ class RKC2:
             st.err_old, st.h_old = max(err, 1e-10), h
         st.n_steps += 1
         st.rho_age += 1
+        st.extra["order"] = order
         st.extra["stages"] = s
         st.extra["rho"] = rho
