@@ -48,13 +48,18 @@ def test_labels_follow_bridges_through_ruptures_and_checkpoints():
     assert rec.V_ref.dtype == np.float32 and rec.kept_mode.dtype == np.int8   # 5 B per bridge
 
 
-def test_meanfield_labels_stop_flipping_once_flows_stop():
+def test_meanfield_labels_stop_flipping_once_flows_stop(monkeypatch):
     """Mean field, L = 8 lattice, theta_r = 7 deg, dtheta = 25 deg, t_end = 1: once sigma_p^2 is at
     round-off (< 1e-10 (gamma/R0)^2) the raw integrator modes still change (measured at L = 10: the raw
     pinned fraction drifts 0.394 -> 0.424 between t = 0.006 and 1) while no volume moves resolvably; the
     reported fractions must then stay exactly constant."""
     from pendular.network.lattice import CubicLattice
     from pendular.simulation import ExponentialVolumes, Hysteresis, OutputGrid, Simulation
+    from pendular.transport.integrators import RKC2
+
+    # RKC2's first-order landing steps leave no round-off mode flips in this run; the guard needs
+    # raw flips to have something to hold, so run RKC2's second-order steps only
+    monkeypatch.setattr(RKC2, "ORDER1_STAGES", 0)
 
     raw = []
     sim = Simulation(CubicLattice(8), Hysteresis.from_degrees(7.0, 32.0),
