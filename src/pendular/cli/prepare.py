@@ -35,12 +35,23 @@ _OPTIONS = {
                                     "threads; only for idle cores) [default key]."),
 }
 
+#: shaking with flow (issue 15.3): option -> (PrepareConfig field, type, help); applied on top of the
+#: [prepare] section (whose keys of the same names the run schema carries)
+_FLOW_OPTIONS = {
+    "--flow": ("flow", str, "Liquid flow while shaken and settling: none (the "
+               "paper's set-up A, events only) or coupled (the network model's flow between the CD steps) "
+               "[default none]."),
+    "--T0": ("T0_s", float, "Flow time unit T0 [s] (see `pendular timescales`) [default 2.1e5, the paper's]."),
+    "--theta-r": ("theta_r_deg", float, "Receding angle of the flowing bridges [deg, <= theta_a; default 7]."),
+    "--flow-every": ("flow_every", int, "CD steps per flow segment [default 10]."),
+}
+
 
 _user_errors = user_errors
 
 
 def _with_options(fn):
-    for opt, (field, typ, help_) in reversed(list(_OPTIONS.items())):
+    for opt, (field, typ, help_) in reversed(list({**_OPTIONS, **_FLOW_OPTIONS}.items())):
         fn = click.option(opt, field, type=typ, default=None, help=help_)(fn)
     return fn
 
@@ -59,7 +70,9 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
 
     The liquid content W is spread over the contacts of the poured bed; during
     shaking bridges form at touching beads (theta_a, minimum volume from their
-    neighbours) and rupture beyond the Willett distance. Output: netCDF with
+    neighbours) and rupture beyond the Willett distance; with --flow coupled the
+    liquid also flows between the bridges while the bed is shaken and settles
+    (period / T0 sets how much). Output: netCDF with
     bead centres/radii (R0 = R+), bridges (pairs, gap S, xi, volume V), the
     configuration and statistics in attributes.
     """
@@ -67,11 +80,17 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
     from pendular.particles.prepare import prepare
 
     # the [prepare] section of a run configuration (the one schema), options on top
+    from dataclasses import replace
+
     run_cfg = load_config(config) if config else RunConfig()
-    changes = {k: v for k, v in overrides.items() if v is not None}
+    flow_fields = {f for f, _, _ in _FLOW_OPTIONS.values()}
+    changes = {k: v for k, v in overrides.items() if v is not None and k not in flow_fields}
     if changes:
         run_cfg = replace_sections(run_cfg, prepare=changes)
     cfg = run_cfg.prepare.to_prepare_config()
+    flow_changes = {k: v for k, v in overrides.items() if v is not None and k in flow_fields}
+    if flow_changes:     # checked by PrepareConfig (one DomainError line naming the value and range)
+        cfg = replace(cfg, **flow_changes)
     check_output_writable(out, "--out")          # before the work, not after
     if vtk_prefix:
         check_output_writable(vtk_prefix + "_beads.vtu", "--vtk")
@@ -85,6 +104,10 @@ def prepare_cmd(config, out, vtk_prefix, as_json, progress, **overrides) -> None
     if not summary["settled"]:
         click.echo(f"warning: the bed did not settle within max_settle_s = {cfg.max_settle_s} s "
                    f"(kinetic energy above settle_ke = {cfg.settle_ke:g})", err=True)
+    for k in ("flow", "T0_s", "period_over_T0", "flow_segments", "flow_time_T0", "flow_time_shaking_T0",
+              "n_ruptured_flow", "n_held"):
+        if k in bed.stats:
+            summary[k] = bed.stats[k]
     if as_json:
         echo_json({**summary, "out": str(out)})
     else:

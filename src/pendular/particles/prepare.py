@@ -30,6 +30,7 @@ from pendular.particles.deposit import random_deposit, random_radii
 from pendular.particles.dynamics import (G_SI, Beads, Box, CDParams, CDSystem, StepInfo, WallMotion,
                                          force_coordination, gaps_min_image,
                                          slab_packing_fraction, step)
+from pendular.particles.coupled import FLOWS, CoupledFlow
 from pendular.particles.liquid import Liquid
 
 
@@ -53,6 +54,17 @@ class PrepareConfig:
     number of threads; it pays only on idle cores, its two barriers per sweep
     make it many times slower on a busy machine), see
     :class:`pendular.particles.dynamics.CDParams`.
+
+    Shaking with flow (:mod:`pendular.particles.coupled`): flow: "none" (the paper's set-up
+    A: liquid moves only by formation and rupture while shaken and settling; the bridges'
+    theta is theta_a) or "coupled" (between the CD steps the bridges' liquid also flows by
+    the network model, every flow_every CD steps for flow_every dt t_g / T0_s in T0, during
+    the shaking and the settling; the bed's theta is then each bridge's actual contact angle);
+    T0_s: the flow time unit T0 in s (:func:`pendular.units.timescales`; default the paper's
+    fit for set-up A, 2.1e5 s, where period / T0 ~ 1e-7 is the paper's limit); theta_r_deg:
+    the receding angle of the flowing bridges (new bridges form advancing at theta_a_deg;
+    theta_r_deg = theta_a_deg: no hysteresis); flow_every: CD steps per flow segment. The
+    bead motion does not depend on flow (no capillary forces in the CD).
     """
 
     n_beads: int = 2500
@@ -75,6 +87,10 @@ class PrepareConfig:
     settle_ke: float = 1e-6
     max_settle_s: float = 2.0
     ordering: str = "key"
+    flow: str = "none"
+    T0_s: float = 2.1e5
+    theta_r_deg: float = 7.0
+    flow_every: int = 10
 
     def __post_init__(self) -> None:
         check_range("n_beads", self.n_beads, 1, 10**7)
@@ -97,7 +113,13 @@ class PrepareConfig:
         check_range("max_settle_s", self.max_settle_s, 0.0, 1e4, lo_open=True, unit="s")
         if self.ordering not in ("key", "slabs"):
             raise DomainError(f"ordering = {self.ordering!r} is not one of 'key', 'slabs'")
-        for name in ("n_beads", "cycles", "seed", "steps_per_cycle", "max_iter"):
+        if self.flow not in FLOWS:
+            raise DomainError(f"flow = {self.flow!r} is not one of {', '.join(repr(f) for f in FLOWS)}")
+        # the flow of one CD step, dt t_g / T0, must stay a normal double
+        check_range("T0_s", self.T0_s, 0.0, 1e30, lo_open=True, unit="s")
+        check_range("theta_r_deg", self.theta_r_deg, 0.0, self.theta_a_deg, unit="deg")
+        check_range("flow_every", self.flow_every, 1, 10**6)
+        for name in ("n_beads", "cycles", "seed", "steps_per_cycle", "max_iter", "flow_every"):
             if int(getattr(self, name)) != getattr(self, name):
                 raise DomainError(f"{name} = {getattr(self, name)!r} must be an integer")
         # CD linearises the gaps over a step: the wall must move only a small
@@ -123,6 +145,16 @@ class PrepareConfig:
     def dt(self) -> float:
         """CD time step in t_g."""
         return 2 * math.pi / self.wall.omega / self.steps_per_cycle
+
+    @property
+    def period_s(self) -> float:
+        """Wall period in s."""
+        return 2 * math.pi / self.wall.omega * self.t_g_s
+
+    @property
+    def period_over_T0(self) -> float:
+        """The shaking period over the flow time T0 (-> 0: the paper's limit, no flow while shaking)."""
+        return self.period_s / self.T0_s
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "PrepareConfig":
@@ -180,14 +212,15 @@ def _touching(info: StepInfo) -> tuple[np.ndarray, np.ndarray]:
 
 
 def settle(sys: CDSystem, p: CDParams, ke_threshold: float, t_max: float, *, liquid: Liquid | None = None,
-           progress=None, min_steps: int = 20) -> tuple[StepInfo, bool]:
+           progress=None, min_steps: int = 20, flow: CoupledFlow | None = None) -> tuple[StepInfo, bool]:
     """Step until kinetic energy per bead < ke_threshold (m+ g R+) or t_max (t_g) elapsed.
 
     Only the translational kinetic energy counts: point contacts with Coulomb
     friction exert no torque about their normal, so a bead resting on one or
     two contacts may keep spinning about that axis forever (e.g. on the flat
     wall) without moving anything; that spin must not prevent settling.
-    Returns the last StepInfo and whether the threshold was reached.
+    With ``liquid``, set-up A's events follow every step, and with ``flow`` also the coupled
+    flow (:meth:`CoupledFlow.tick`). Returns the last StepInfo and whether the threshold was reached.
     """
     m_plus = 4.0 / 3.0 * math.pi
     t_end = sys.t + t_max
@@ -196,8 +229,7 @@ def settle(sys: CDSystem, p: CDParams, ke_threshold: float, t_max: float, *, liq
         info = step(sys, p)
         k += 1
         if liquid is not None:
-            ti, tj = _touching(info)
-            liquid.update(sys.beads.x, sys.beads.r, sys.box.lx, sys.box.ly, ti, tj)
+            _liquid_step(liquid, flow, sys, info)
         if progress is not None:
             progress(p.dt)
         b = sys.beads
@@ -206,6 +238,16 @@ def settle(sys: CDSystem, p: CDParams, ke_threshold: float, t_max: float, *, liq
             return info, True
         if sys.t >= t_end:
             return info, False
+
+
+def _liquid_step(liq: Liquid, flow: CoupledFlow | None, sys: CDSystem, info: StepInfo) -> None:
+    """Set-up A's events after a CD step, then (coupled) the flow once its segment is complete."""
+    ti, tj = _touching(info)
+    formed = liq.formed
+    liq.update(sys.beads.x, sys.beads.r, sys.box.lx, sys.box.ly, ti, tj)
+    if flow is not None:
+        flow.after_events(liq, formed)
+        flow.tick(liq, sys.beads.x, sys.beads.r)
 
 
 def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
@@ -244,20 +286,33 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
         # W = liquid / sample volume, sample volume = bead volume / packing fraction of the poured bed
         total = cfg.W * v_beads / st0["packing_fraction"]
         liq = Liquid.evenly(r.size, ti, tj, total, math.radians(cfg.theta_a_deg), cfg.v_new)
+        flow = None
+        if cfg.flow == "coupled":
+            lz0 = float((x[:, 2] + r).max())
+            flow = CoupledFlow.start(liq, theta_r=math.radians(cfg.theta_r_deg),
+                                     theta_a=math.radians(cfg.theta_a_deg), dt_step=cfg.dt * t_g / cfg.T0_s,
+                                     flow_every=cfg.flow_every, n_beads=r.size, box=(box.lx, box.ly, lz0))
         sys.t = 0.0
         sys.wall_on = cfg.cycles > 0
         if bar is not None:
-            bar.set_postfix_str(f"shaking {cfg.cycles} cycles, Gamma = {cfg.wall.gamma:.3g}")
+            what = "shaking with flow" if flow is not None else "shaking"
+            bar.set_postfix_str(f"{what} {cfg.cycles} cycles, Gamma = {cfg.wall.gamma:.3g}")
         for _ in range(int(cfg.cycles) * cfg.steps_per_cycle):
             info = step(sys, p)
-            ti, tj = _touching(info)
-            liq.update(sys.beads.x, sys.beads.r, box.lx, box.ly, ti, tj)
+            _liquid_step(liq, flow, sys, info)
             if tick:
                 tick(p.dt)
         sys.stop_wall()  # after whole periods z_w = 0
+        t_flow_shaking = 0.0
+        if flow is not None:
+            flow.flush(liq, sys.beads.x, sys.beads.r)
+            t_flow_shaking = flow.t
         if bar is not None:
-            bar.set_postfix_str("settling")
-        info, settled = settle(sys, p, cfg.settle_ke, cfg.max_settle_s / t_g, liquid=liq, progress=tick)
+            bar.set_postfix_str("settling with flow" if flow is not None else "settling")
+        info, settled = settle(sys, p, cfg.settle_ke, cfg.max_settle_s / t_g, liquid=liq, progress=tick,
+                               flow=flow)
+        if flow is not None:
+            flow.flush(liq, sys.beads.x, sys.beads.r)
     finally:
         if bar is not None:
             bar.close()
@@ -278,6 +333,12 @@ def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
                  max_overlap=max_overlap, poured_packing_fraction=st0["packing_fraction"],
                  poured_settled=bool(poured_settled),
                  wall_s=time.perf_counter() - t0, dt_s=cfg.dt * t_g, period_s=period * t_g)
+    stats.update(flow=cfg.flow, T0_s=cfg.T0_s, period_over_T0=cfg.period_over_T0)
+    if flow is not None:
+        # the flow time of the shaking alone, in T0 and in wall periods (= cycles)
+        stats.update(flow.stats(), flow_time_shaking_T0=t_flow_shaking)
+        theta = flow.theta_of(bi, bj)
+    else:
+        theta = np.full(bi.size, math.radians(cfg.theta_a_deg))
     return PreparedBed(xb.copy(), rb.copy(), np.array([box.lx, box.ly, lz]), bi, bj, np.maximum(S, 0.0), xi,
-                       bV, np.full(bi.size, math.radians(cfg.theta_a_deg)), liq.film.copy(), ci.copy(),
-                       cj.copy(), stats, asdict(cfg))
+                       bV, theta, liq.film.copy(), ci.copy(), cj.copy(), stats, asdict(cfg))
