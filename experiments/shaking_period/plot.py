@@ -34,6 +34,9 @@ def load(results: Path) -> list[dict]:
             continue
         with np.load(npz) as z:
             row["V"] = z["V"]
+            vmin = float(row["config"]["v_new"]) * z["xi"] ** 3
+            # within 10 % of the formation volume: new bridges not (much) filled by the flow
+            row["near_v_new"] = float(np.mean(np.abs(z["V"] / vmin - 1.0) <= 0.1))
         rows.append(row)
     rows.sort(key=lambda r: (r["flow"] != "none", -(r["dtheta_deg"] or 0), r["flow_every"], r["period_over_T0"]))
     return rows
@@ -50,8 +53,8 @@ def pdf(V: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def table(rows: list[dict]) -> str:
     """Markdown table of the sweep (one line per bed)."""
     head = ("| period / T0 | Delta theta [deg] | flow_every | bridges | sigma_v^2/<V>^2 | KS to exp. | "
-            "at v_new | <theta> [deg] | flow time [T0] | ruptured by flow | held bridge-segments |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|\n")
+            "at v_new | within 10 % of v_new | <theta> [deg] | flow time [T0] | ruptured by flow | held bridge-segments |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         st = r["stats"]
@@ -59,7 +62,7 @@ def table(rows: list[dict]) -> str:
         dth = "-" if r["dtheta_deg"] is None else f"{r['dtheta_deg']:g}"
         lines.append(f"| {ratio} | {dth} | {r['flow_every'] if r['flow'] != 'none' else '-'} | {r['n_bridges']} | "
                      f"{r['sigma_v2_rel']:.3f} | {r['ks_exponential']:.3f} | "
-                     f"{r['fraction_at_formation_volume']:.3f} | {r['theta_mean_deg']:.1f} | "
+                     f"{r['fraction_at_formation_volume']:.3f} | {r['near_v_new']:.3f} | {r['theta_mean_deg']:.1f} | "
                      f"{st.get('flow_time_T0', 0.0):.2e} | {st.get('n_ruptured_flow', 0)} | {st.get('n_held', 0)} |")
     return head + "\n".join(lines) + "\n"
 

@@ -9,7 +9,12 @@ of the bridges after settling, before any static run) and results/<label>.json (
 sigma_v^2 / <V>^2, KS to the exponential, fraction at the formation volume).
 A bed whose file exists is skipped (the sweep resumes).
 
-    nice -n 10 python run.py [--dtheta 25 0] [--ratios 1e-6 1e-4 ...] [--n-beads 200] [--cycles 5]
+    nice -n 10 python run.py [--dtheta 25 0] [--ratios 1e-6 1e-4 ...] [--flow-every 10] [--n-beads 200]
+        [--cycles 5] [--results results]
+
+The convergence in flow_every of README.md:
+    python run.py --no-paper --n-beads 60 --cycles 2 --ratios 1e-4 --dtheta 25 --flow-every 2 5 10 20 \
+        --results results/flow_every
 """
 
 from __future__ import annotations
@@ -91,7 +96,10 @@ def main(argv=None) -> None:
     ap.add_argument("--flow-every", type=int, nargs="+", default=[10])
     ap.add_argument("--no-paper", action="store_true", help="skip the flow = none bed")
     ap.add_argument("--results", type=Path, default=RESULTS)
+    ap.add_argument("--n-beads", type=int, default=BASE["n_beads"])
+    ap.add_argument("--cycles", type=int, default=BASE["cycles"])
     a = ap.parse_args(argv)
+    size = dict(n_beads=a.n_beads, cycles=a.cycles)
     todo: list[tuple[float | None, float, int]] = [] if a.no_paper else [(None, 0.0, 10)]
     todo += [(r, d, k) for d in a.dtheta for k in a.flow_every for r in a.ratios]
     for ratio, dth, k in todo:
@@ -99,7 +107,7 @@ def main(argv=None) -> None:
         if (a.results / f"{name}.npz").exists():
             continue
         t0 = time.perf_counter()
-        row = run_one(config(ratio, dth, k), name, a.results)
+        row = run_one(config(ratio, dth, k, **size), name, a.results)
         print(f"{name}: {row['n_bridges']} bridges, sigma_v^2/<V>^2 = {row['sigma_v2_rel']:.4f}, "
               f"KS = {row['ks_exponential']:.3f}, at v_new {row['fraction_at_formation_volume']:.3f}, "
               f"drift {row['stats']['liquid_drift']:.1e}, {time.perf_counter() - t0:.0f} s", flush=True)
