@@ -6,7 +6,8 @@ evenly over the bridges at the contacts of this poured bed; the wall
 oscillates for ``cycles`` periods while bridges form and rupture; the wall
 stops at z = 0 and the bed settles until the kinetic energy per bead is below
 ``settle_ke`` (in units of m+ g R+, m+ the mass of the largest bead). The
-result is a :class:`PreparedBed`.
+result is a :class:`PreparedBed`. With ``flow = "coupled"`` the liquid also flows between
+the bridges during the shaking and the settling (:mod:`pendular.particles.coupled`).
 
 Note that without capillary forces the dynamics is independent of the bead
 density and scales with g and R+ only; the density is recorded for output.
