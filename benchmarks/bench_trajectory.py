@@ -23,6 +23,7 @@ import resource
 import sys
 import tempfile
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -49,17 +50,32 @@ def main() -> None:
     ap.add_argument("--no-flow", action="store_true",
                     help="events only, no transport between frames (times everything but the engine)")
     ap.add_argument("--dir", default=None, help="where to write the dumps (default: a temporary directory)")
+    ap.add_argument("--keep", default=None,
+                    help="a directory to write the dumps to once and reuse them from (same side, frames, gamma)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="time the parts by wall clock, or by this process's CPU time (cpu: the cost of a "
+                         "1-thread run on a box shared with other work)")
     a = ap.parse_args()
     from pendular import Hysteresis, load_table
     from pendular.io.trajectory import read_trajectory
+    from pendular.simulation import trajectory as trajectory_module
     from pendular.simulation.trajectory import TrajectoryRun
+
+    if a.clock == "cpu":    # the module's per-part timers read this process's CPU time instead of the wall clock
+        trajectory_module.time = types.SimpleNamespace(perf_counter=time.process_time, strftime=time.strftime,
+                                                       gmtime=time.gmtime)
 
     gen = _generator()
     gamma = 0.1 * (a.frames - 1) if a.gamma is None else a.gamma
     with tempfile.TemporaryDirectory(dir=a.dir) as tmp:
         w = time.perf_counter()
-        files = gen.write_sheared_trajectory(Path(tmp) / "shear", a.side, a.side, a.side - 1, n_frames=a.frames,
-                                             gamma=gamma, per_frame_files=True)
+        where = Path(tmp) if a.keep is None else Path(a.keep)
+        name = f"shear{a.side}_{a.frames}_{gamma:g}"
+        files = [where / f"{name}.{1000 * k}" for k in range(a.frames)]
+        if a.keep is None or not all(f.is_file() for f in files):
+            where.mkdir(parents=True, exist_ok=True)
+            files = gen.write_sheared_trajectory(where / name, a.side, a.side, a.side - 1, n_frames=a.frames,
+                                                 gamma=gamma, per_frame_files=True)
         t_write = time.perf_counter() - w
         table = load_table(progress=False)
         w = time.perf_counter()
@@ -77,7 +93,9 @@ def main() -> None:
            "model_time_per_frame_T0": 1000 * a.dt / a.T0, "n_bridges_first": int(ds["n_bridges"].values[0]),
            "n_bridges_last": int(ds["n_bridges"].values[-1]), "n_formed": int(ds["n_formed"].sum()),
            "n_ruptured": int(ds["n_ruptured"].sum()), "max_abs_volume_drift": float(np.abs(ds["volume_drift"]).max()),
-           "wall_s": float(ds.attrs["wall_s"]), "write_dumps_s": t_write, "index_s": t_index,
+           "clock": a.clock, "wall_s": float(ds.attrs["wall_s"]), "write_dumps_s": t_write, "index_s": t_index,
+           "per_frame_total_median_s": float(sum(p["median_s"] for p in parts.values())),
+           "extrapolated_100_frames_min": 99 * float(sum(p["mean_s"] for p in parts.values())) / 60.0,
            "per_frame": parts, "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
            "load_avg": os.getloadavg()[0], "python": sys.version.split()[0]}
     print(json.dumps(out, indent=1))

@@ -161,13 +161,59 @@ def test_cli_trajectory_json_and_exit_2(tmp_path):
     dup = tmp_path / "dup.dump"
     dup.write_text(files[1].read_text() + files[1].read_text())
     for args, msg in ((["--trajectory", str(dup)], "TIMESTEP 1000 repeats"),
-                      (["--trajectory", str(files[0]), str(files[1]), "--dt", "-1"], "dt = -1.0 s is outside"),
+                      (["--trajectory", str(files[0]), str(files[1]), "--dt", "-1"],
+                       "trajectory.dt_s = -1.0 is outside the allowed range (0, 1e+12]"),
+                      (["--trajectory", str(files[0]), "--T0", "1", "--R0-m", "1e-3"],
+                       "trajectory.R0_m = 0.001 applies only with trajectory.h0_m > 0"),
                       (["--trajectory", str(files[0]), "--L", "5"], "--L do(es) not apply"),
                       (["--dt", "1"], "--dt apply only with --trajectory"),
                       (["--trajectory", str(tmp_path / "none.dump")], "cannot read dump file")):
         p = _cli(*args, cwd=tmp_path)
         assert p.returncode == 2, (args, p.stderr)
         assert msg in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_toml_trajectory_section_runs_as_the_cli_options_do(tmp_path):
+    files = GEN.write_sheared_trajectory(tmp_path / "d", 4, 4, 3, n_frames=3, gamma=0.4, per_frame_files=True)
+    common = ["--out", "t.nc", "--json", "--no-progress", "--theta-r", "10", "--theta-a", "30"]
+    p = _cli("--trajectory", *map(str, files), "--dt", "1e-3", "--T0", "2", "--v-new", "2e-3", *common,
+             cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    by_cli = json.loads(p.stdout)
+    cfg = tmp_path / "traj.toml"
+    cfg.write_text("[trajectory]\nfiles = [" + ", ".join(f'"{f}"' for f in files) + "]\n"
+                   "dt_s = 1e-3\nT0_s = 2.0\nv_new = 2e-3\n")
+    p = _cli(str(cfg), *common, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    by_toml = json.loads(p.stdout)
+    for k in ("n_frames", "n_formed", "n_ruptured", "n_bridges", "n_bridges_final", "t_end", "T0_s", "sigma_v2",
+              "mean_V", "volume_drift"):
+        assert by_toml[k] == by_cli[k], k
+    assert by_toml["T0_s"] == 2.0 and by_toml["t_end"] == pytest.approx(2 * 1e-3 * 1000 / 2.0)
+    # the command line overrides the file: --T0 replaces T0_s (and would replace an h0_m)
+    p = _cli(str(cfg), "--T0", "4", *common, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["T0_s"] == 4.0
+    # h0_m gives T0 as `pendular timescales` does
+    from pendular import units
+
+    cfg.write_text(cfg.read_text().replace("T0_s = 2.0", "h0_m = 1e-7\nR0_m = 1e-4"))
+    p = _cli(str(cfg), *common, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["T0_s"] == pytest.approx(units.timescales(1e-4, h0=1e-7).T0, rel=1e-12)
+    # bad keys and values: one line, exit 2
+    for text, msg in (("[trajectory]\nfiles = [\"a\"]\ndt = 1.0\n", "unknown key trajectory.dt"),
+                      ("[trajectory]\nfiles = [\"a\"]\nv_new = 2.0\n", "trajectory.v_new = 2.0 is outside"),
+                      ("[trajectory]\nfiles = [\"a\"]\nT0_s = 1.0\nh0_m = 1e-7\n", "not both"),
+                      ("[trajectory]\nfiles = [\"a\"]\n[network]\nsource = \"packing\"\npath = \"p\"\n",
+                       "leave network.source at 'lattice'")):
+        cfg.write_text(text)
+        p = _cli(str(cfg), "--no-progress", cwd=tmp_path)
+        assert p.returncode == 2, (text, p.stderr)
+        assert msg in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    cfg.write_text("[trajectory]\n")        # no files: not a trajectory run, the trajectory options refused
+    p = _cli(str(cfg), "--dt", "1", "--no-progress", cwd=tmp_path)
+    assert p.returncode == 2 and "--dt apply only with --trajectory or [trajectory] files" in p.stderr
 
 
 @pytest.mark.slow

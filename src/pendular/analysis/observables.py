@@ -3,6 +3,14 @@
 Plain NumPy on (n,) arrays, called at output times only. Empty histogram bins
 carry NaN means together with zero counts (the xarray missing-value convention),
 never a made-up value.
+
+An empty bridge set (every bridge ruptured, the liquid held as films: a state of a
+run, not a failure) has defined observables: :func:`summary` gives 0 for every mean,
+variance, extreme, total and fraction (the bridge count, recorded beside it as
+``n_alive`` / ``n_bridges`` = 0, tells this apart from real zeros), :func:`volume_pdf`
+a density of 0 in every bin, :func:`theta_vs_volume` zero counts with NaN means (the
+histogram convention above), :func:`adaptive_edges` the given fallback range. No
+scalar series holds a NaN.
 """
 
 from __future__ import annotations
@@ -27,9 +35,15 @@ def summary(V, P, theta, mode, total_V0=None) -> dict:
 
     V [R0^3], P [gamma/R0], theta [rad] float (n,); mode int8 (n,) (+1/0/-1).
     sigma_v2, sigma_p2 are population variances (two-pass). volume_drift is
-    (sum V - total_V0) / total_V0 (0 if total_V0 is None).
+    (sum V - total_V0) / total_V0 (0 if total_V0 is None). An empty set (n = 0) gives 0 for
+    every moment, extreme and fraction (see the module docstring), never NaN.
     """
     n = V.shape[0]
+    if n == 0:
+        out = dict.fromkeys(("mean_V", "mean_P", "sigma_v2", "sigma_p2", "total_V", "V_min", "V_max",
+                             "fraction_advancing", "fraction_pinned", "fraction_receding", "mean_theta"), 0.0)
+        out["volume_drift"] = 0.0 if total_V0 is None else -1.0
+        return out
     tot = float(np.sum(V))
     # counted without an int64 copy of the modes (16 B per bridge of temporaries at 1e7+ bridges)
     counts = [np.count_nonzero(mode == k) for k in (-1, 0, 1)]
@@ -60,9 +74,10 @@ def log_time_grid(t_end: float, n: int = 40, t_first: float | None = None) -> np
 
 
 def volume_pdf(V, edges) -> np.ndarray:
-    """Probability density of V on bins ``edges`` (k+1,) [R0^3]: (k,) [1/R0^3], over all n bridges."""
+    """Probability density of V on bins ``edges`` (k+1,) [R0^3]: (k,) [1/R0^3], over all n bridges
+    (0 in every bin when n = 0)."""
     cnt, _ = np.histogram(V, bins=edges)
-    return cnt / (V.shape[0] * np.diff(edges))
+    return cnt / (max(V.shape[0], 1) * np.diff(edges))
 
 
 def theta_vs_volume(V, theta, edges):
@@ -94,10 +109,13 @@ def binned_mean_volume(V, label, n_bins: int):
         return np.where(cnt > 0, s / np.maximum(cnt, 1), np.nan), cnt
 
 
-def adaptive_edges(V: np.ndarray, k: int) -> np.ndarray:
+def adaptive_edges(V: np.ndarray, k: int, empty: tuple[float, float] = (1e-6, 1.0)) -> np.ndarray:
     """k equal-count bin edges (k+1,) over the volumes V [R0^3]: quantiles, the last edge just above max V
-    (so the largest bridge is in the last bin); log-spaced over [min, max] where quantiles coincide."""
+    (so the largest bridge is in the last bin); log-spaced over [min, max] where quantiles coincide.
+    An empty V: k log-spaced bins over ``empty`` = (lo, hi) [R0^3] (the recorder passes its fixed bins' range)."""
     V = np.asarray(V, dtype=np.float64)
+    if V.size == 0:
+        return np.geomspace(float(empty[0]), float(empty[1]), k + 1)
     lo, hi = float(V.min()), float(V.max())
     e = np.quantile(V, np.linspace(0.0, 1.0, k + 1))
     e[0], e[-1] = lo, np.nextafter(hi, np.inf)

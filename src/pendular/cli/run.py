@@ -131,17 +131,29 @@ def run(target, figures, restart, as_json, trajectory, dt, T0, h0, R0_m, v_new, 
     """
     from pendular.parallel.launch import launcher_rank
 
+    traj_opts = {"dt": dt, "T0": T0, "h0": h0, "R0_m": R0_m, "v_new": v_new}
     if trajectory:
-        return _run_trajectory(list(trajectory) + list(target), figures, restart, as_json, dt=dt, T0=T0, h0=h0,
-                               R0_m=R0_m, v_new=v_new, **options)
+        configs = [t for t in target if t.endswith(".toml") or t == "setup-b"]
+        if len(configs) > 1:
+            raise click.BadParameter(f"one CONFIG.toml, got {len(configs)}: {' '.join(configs)}", param_hint="TARGET")
+        files = list(trajectory) + [t for t in target if t not in configs]
+        return _run_trajectory(_base_config(configs[0] if configs else None), files, figures, restart, as_json,
+                               **traj_opts, **options)
     given = [n for n, v in (("--dt", dt), ("--T0", T0), ("--h0", h0), ("--R0-m", R0_m), ("--v-new", v_new))
              if v is not None]
-    if given:
+    if given and (not target or target[0] == "setup-b" or not target[0].endswith(".toml")):
         raise click.BadParameter(f"{', '.join(given)} apply only with --trajectory", param_hint=given[0])
     if len(target) > 1:
         raise click.BadParameter(f"one TARGET (a config file or setup-b), got {len(target)}: {' '.join(target)}",
                                  param_hint="TARGET")
     target = target[0] if target else None
+    if target is not None and target.endswith(".toml") and restart is None:
+        base = _base_config(target)
+        if base.trajectory.files:     # [trajectory] files in the config: a trajectory run
+            return _run_trajectory(base, [], figures, restart, as_json, **traj_opts, **options)
+        if given:
+            raise click.BadParameter(f"{', '.join(given)} apply only with --trajectory or [trajectory] files",
+                                     param_hint=given[0])
     if launcher_rank() == 0:
         return _run(target, figures, restart, as_json, **options)
     try:      # under MPI the other ranks print nothing: rank 0 reports errors and results
@@ -199,41 +211,46 @@ _NOT_FOR_TRAJECTORY = {"L": "--L", "packing": "--packing", "bed": "--bed", "t_en
                        "save_state": "--save-state", "n_times": "--n-times"}
 
 
-def _run_trajectory(files, figures, restart, as_json, *, dt, T0, h0, R0_m, v_new, **options) -> None:
-    """``pendular run --trajectory FILE...``: the network model along a DEM trajectory."""
+def _run_trajectory(base, files, figures, restart, as_json, *, dt, T0, h0, R0_m, v_new, **options) -> None:
+    """``pendular run --trajectory FILE...`` or a config with [trajectory] files: the network model along a
+    DEM trajectory. ``base``: the configuration (defaults or the TOML file); command-line options override
+    its [trajectory] keys (--T0 replaces a file's h0_m / R0_m, --h0 its T0_s)."""
     from pendular import runs, units
-    from pendular.config import check_output_writable, replace_options
+    from pendular.config import check_output_writable, replace_options, replace_sections
     from pendular.io.trajectory import read_trajectory
     from pendular.simulation import ExponentialVolumes, Hysteresis
-    from pendular.simulation.trajectory import V_NEW, TrajectoryRun
+    from pendular.simulation.trajectory import TrajectoryRun
 
     bad = [flag for k, flag in _NOT_FOR_TRAJECTORY.items() if options.get(k) is not None]
     bad += [flag for flag, v in (("--restart", restart), ("--figures", figures)) if v is not None]
     if bad:
         raise click.BadParameter(f"{', '.join(bad)} do(es) not apply to a --trajectory run", param_hint=bad[0])
-    for f in files:
-        if f.endswith(".toml") or f == "setup-b":
-            raise click.BadParameter(f"{f!r}: a --trajectory run takes its options on the command line, "
-                                     "not from a config file", param_hint="TARGET")
     if T0 is not None and h0 is not None:
         raise click.BadParameter("give --T0 or --h0, not both", param_hint="--T0")
-    cfg = replace_options(_base_config(None), integrators=runs.integrator_names(), **options)
+    if T0 is not None:        # the command line's time unit replaces the file's
+        h0, R0_m = (0.0, 0.0 if R0_m is None else R0_m)
+    elif h0 is not None:
+        T0 = 0.0
+    names = runs.integrator_names()
+    cfg = replace_sections(replace_options(base, integrators=names, **options), integrators=names,
+                           trajectory={"files": list(files) or None, "dt_s": dt, "T0_s": T0, "h0_m": h0,
+                                       "R0_m": R0_m, "v_new": v_new})
     check_output_writable(cfg.output.path)
-    net = cfg.network
-    traj = read_trajectory(files, length_unit=net.length_unit if net.length_unit > 0 else None,
+    net, tc = cfg.network, cfg.trajectory
+    traj = read_trajectory(list(tc.files), length_unit=net.length_unit if net.length_unit > 0 else None,
                            overlap_tolerance=net.overlap_tolerance)
-    if h0 is not None:
-        T0 = units.timescales(R0_m if R0_m is not None else traj.R0, h0=h0).T0
-    elif R0_m is not None:
-        raise click.BadParameter("--R0-m applies only with --h0", param_hint="--R0-m")
-    if T0 is None:
-        T0 = units.PAPER_T0
+    if tc.T0_s > 0:
+        T0 = tc.T0_s
+    elif tc.h0_m > 0:
+        T0 = units.timescales(tc.R0_m if tc.R0_m > 0 else traj.R0, h0=tc.h0_m).T0
+    else:
+        T0 = cfg.output.T0_s
     h = cfg.hysteresis
     it = cfg.integrator
     tr = TrajectoryRun(traj, Hysteresis(h.theta_r, h.theta_a),
                        volumes=ExponentialVolumes(mean=cfg.liquid.mean_volume, seed=cfg.runtime.seed),
-                       bridge_gap=net.bridge_gap, v_new=V_NEW if v_new is None else v_new,
-                       dt=1.0 if dt is None else dt, T0=T0, rupture=cfg.events.rupture, model=cfg.transport.model,
+                       bridge_gap=net.bridge_gap, v_new=tc.v_new,
+                       dt=tc.dt_s, T0=T0, rupture=cfg.events.rupture, model=cfg.transport.model,
                        integrator=it.name, table=runs._table(cfg), backend=cfg.runtime.backend, rtol=it.rtol,
                        atol=it.atol if it.atol > 0 else None, conductance=cfg.transport.conductance,
                        attrs={"seed": int(cfg.runtime.seed), "output_path": str(cfg.output.path)})

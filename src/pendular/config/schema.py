@@ -3,8 +3,9 @@
 Physics sections (``[network]``, ``[liquid]``, ``[hysteresis]``, ``[transport]``)
 are kept apart from numerical and runtime ones (``[table]``, ``[integrator]``,
 ``[events]``, ``[output]``, ``[runtime]``); ``[prepare]`` holds the bed
-preparation of set-up A and ``[sweep]`` (optional) the parameter lists of the
-experiment scripts, which ``pendular run`` ignores.
+preparation of set-up A, ``[trajectory]`` a run along DEM dump frames (the
+``pendular run --trajectory`` options) and ``[sweep]`` (optional) the parameter
+lists of the experiment scripts, which ``pendular run`` ignores.
 
 Validation is strict: unknown keys are errors, a string never passes as a
 number and a bool never as a number or string (an integer passes as a float),
@@ -31,7 +32,7 @@ from pydantic_core import PydanticCustomError
 __all__ = [
     "DEFAULT_INTEGRATORS", "SECTIONS", "NetworkConfig", "LiquidConfig", "HysteresisConfig", "TransportConfig",
     "TableConfig", "IntegratorConfig", "EventsConfig", "OutputConfig", "RuntimeConfig", "PrepareSection",
-    "AgitationOverride", "SweepConfig", "RunConfig", "MAX_PATH", "MAX_NAME", "L_MAX",
+    "AgitationOverride", "SweepConfig", "TrajectoryConfig", "RunConfig", "MAX_PATH", "MAX_NAME", "L_MAX",
 ]
 
 #: Integrator names accepted when the caller passes no registry (``integrators=None``).
@@ -412,6 +413,52 @@ class SweepConfig(Section):
 
 
 # ---------------------------------------------------------------------------
+# DEM trajectories (issue 15)
+# ---------------------------------------------------------------------------
+
+class TrajectoryConfig(Section):
+    """A run along a DEM trajectory (LAMMPS/LIGGGHTS dumps); empty files = not a trajectory run."""
+
+    files: tuple[str, ...] = lst(
+        (), doc="dump files: one multi-frame file or several (frames ordered by TIMESTEP, beads tracked by "
+                "id); the bridges come from the frames, network.source stays lattice (as --trajectory)")
+    dt_s: float = num(1.0, lo=0.0, hi=1e12, lo_open=True, unit="s per TIMESTEP unit",
+                      doc="seconds per unit of the dump's TIMESTEP, the DEM time step (as --dt)")
+    T0_s: float = num(0.0, lo=0.0, hi=1e15, unit="s",
+                      doc="the model time unit T0 (as --T0); 0 = from h0_m when given, else output.T0_s")
+    h0_m: float = num(0.0, lo=0.0, hi=1.0, unit="m",
+                      doc="wetting-film thickness giving T0 as `pendular timescales` does (as --h0; 0 = not given)")
+    R0_m: float = num(0.0, lo=0.0, hi=1e3, unit="m",
+                      doc="with h0_m: the bead radius R0 (as --R0-m; 0 = the dump's largest radius, its lengths in m)")
+    v_new: float = num(1e-3, lo=0.0, hi=1.0, lo_open=True, unit="R0^3",
+                       doc="formation volume scale: a new bridge holds >= v_new xi^3 where its beads have it "
+                           "(as --v-new)")
+
+    @field_validator("files")
+    @classmethod
+    def _file_names(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        for f in v:
+            if not f:
+                raise custom_error("holds an empty file name")
+            check_path_length(f)
+        return v
+
+    @model_validator(mode="after")
+    def _one_time_unit(self) -> "TrajectoryConfig":
+        if self.T0_s > 0 and self.h0_m > 0:
+            raise cross_error(f"trajectory.T0_s = {self.T0_s!r} and trajectory.h0_m = {self.h0_m!r}: give one "
+                              f"of them (T0 directly, or from the film thickness), not both")
+        if self.R0_m > 0 and not self.h0_m > 0:
+            raise cross_error(f"trajectory.R0_m = {self.R0_m!r} applies only with trajectory.h0_m > 0")
+        return self
+
+    @property
+    def active(self) -> bool:
+        """Whether this configuration is a trajectory run (files given)."""
+        return bool(self.files)
+
+
+# ---------------------------------------------------------------------------
 # the whole configuration
 # ---------------------------------------------------------------------------
 
@@ -434,6 +481,7 @@ class RunConfig(BaseModel):
     output: OutputConfig = _section(OutputConfig, "results file and time grid")
     runtime: RuntimeConfig = _section(RuntimeConfig, "execution")
     prepare: PrepareSection = _section(PrepareSection, "set-up A bed preparation")
+    trajectory: TrajectoryConfig = _section(TrajectoryConfig, "a run along a DEM trajectory")
     sweep: SweepConfig | None = Field(None, description="experiment parameter lists (optional)")
 
     @model_validator(mode="after")
@@ -458,6 +506,9 @@ class RunConfig(BaseModel):
                                          p.cycles, where=f"sweep.agitation[{i}]")
                 if msg:
                     raise cross_error(msg)
+        if self.trajectory.files and self.network.source != "lattice":
+            raise cross_error(f"trajectory.files and network.source = {self.network.source!r}: a trajectory run "
+                              f"takes its beads from the dump frames; leave network.source at 'lattice'")
         return self
 
     def agitations(self) -> list[PrepareSection]:
@@ -472,5 +523,5 @@ SECTIONS: dict[str, type[Section]] = {
     "network": NetworkConfig, "liquid": LiquidConfig, "hysteresis": HysteresisConfig,
     "transport": TransportConfig, "table": TableConfig, "integrator": IntegratorConfig,
     "events": EventsConfig, "output": OutputConfig, "runtime": RuntimeConfig, "prepare": PrepareSection,
-    "sweep": SweepConfig,
+    "trajectory": TrajectoryConfig, "sweep": SweepConfig,
 }

@@ -494,6 +494,57 @@ def read_lammps_dump(path: str | Path, *, frame: int = -1, box=None, periodic=No
                             overlap_tolerance=overlap_tolerance)[1]
 
 
+class _Block:
+    """The atom rows of a dump frame, checked to hold ``ncols`` whitespace-separated values each."""
+
+    def __init__(self, rows: list[str]):
+        self.rows = rows
+
+    def numbers(self, cols: Sequence[int]) -> np.ndarray | None:
+        """float64 (n, len(cols)) of the given columns (np.loadtxt, C speed); None where it refuses a value
+        (the caller's generic conversion then names the line)."""
+        import warnings
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out = np.loadtxt(self.rows, dtype=np.float64, usecols=tuple(cols), comments=None, ndmin=2)
+        except ValueError:
+            return None
+        return out if out.shape == (len(self.rows), len(cols)) else None
+
+
+_WHITE = np.zeros(256, bool)
+_WHITE[[9, 10, 11, 12, 13, 32]] = True
+
+
+def _atoms_block(text, j0: int, j1: int, n: int, ncols: int) -> _Block | None:
+    """The n atom rows ``text[j0:j0 + n]`` as a :class:`_Block` if they are exactly n plain ASCII lines of
+    ``ncols`` values each (no blank or ITEM: line among them); else None (the generic line-by-line path).
+    Vectorised: the values of each row are counted on the bytes of the joined block."""
+    if j1 - j0 != n:
+        return None
+    try:
+        rows = text[j0:j1]
+    except (TypeError, KeyError, IndexError):
+        return None
+    if not isinstance(rows, list) or len(rows) != n:
+        return None
+    blob = "\n".join(rows)
+    if "ITEM:" in blob:
+        return None
+    try:
+        b = np.frombuffer(blob.encode("ascii"), np.uint8)
+    except UnicodeEncodeError:
+        return None
+    white = _WHITE[b]
+    starts = np.flatnonzero(~white & np.concatenate(([True], white[:-1])))     # the first byte of each value
+    row = np.searchsorted(np.flatnonzero(b == 10), starts)
+    if starts.size != n * ncols or not np.array_equal(np.bincount(row, minlength=n), np.full(n, ncols)):
+        return None
+    return _Block(rows)
+
+
 def parse_dump_frame(text, s: int, e: int, src: str, *, hint: str = "", box=None, periodic=None,
                      length_unit=None, overlap_tolerance: float = 0.05) -> tuple[int | None, Packing]:
     """(TIMESTEP value or None, Packing) of the dump frame in lines ``text[s:e]`` (0-based line indices).
@@ -538,6 +589,11 @@ def parse_dump_frame(text, s: int, e: int, src: str, *, hint: str = "", box=None
             names = item.split()[1:]
             if not names:
                 raise _err(src, k + 1, "ITEM: ATOMS names no columns (expected e.g. 'id type x y z radius')")
+            block = _atoms_block(text, k + 1, min(k + 1 + n, e), n, len(names))
+            if block is not None:       # n plain rows of len(names) values right after the header
+                atoms = (k + 1, names, block)
+                k += 1 + n
+                continue
             rows_at = []
             j = k + 1
             while j < e and len(rows_at) < n and not text[j].startswith("ITEM:"):
@@ -556,12 +612,17 @@ def parse_dump_frame(text, s: int, e: int, src: str, *, hint: str = "", box=None
         miss = [nm for nm, v in (("NUMBER OF ATOMS", n), ("BOX BOUNDS", bounds), ("ATOMS", atoms)) if v is None]
         raise _err(src, s + 1, f"the frame starting here lacks ITEM: {', '.join(miss)}" + hint)
     head, names, rows_at = atoms
-    rows = [text[j].split() for j in rows_at]
-    lines = [j + 1 for j in rows_at]
-    for row, ln in zip(rows, lines):
-        if len(row) != len(names):
-            raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but ITEM: ATOMS on line {head} "
-                                f"names {len(names)} columns")
+    block = None
+    if isinstance(rows_at, _Block):     # the fast path: rows checked, converted below by np.loadtxt
+        block, rows_at = rows_at, range(head, head + len(rows_at.rows))
+        lines = np.arange(head + 1, head + 1 + len(block.rows), dtype=np.int64)
+    else:
+        rows = [text[j].split() for j in rows_at]
+        lines = [j + 1 for j in rows_at]
+        for row, ln in zip(rows, lines):
+            if len(row) != len(names):
+                raise _err(src, ln, f"{len(row)} value{'s' if len(row) != 1 else ''}, but ITEM: ATOMS on line "
+                                    f"{head} names {len(names)} columns")
     idx: dict[str, int] = {}
     for c, nm in enumerate(names):
         idx.setdefault(nm, c)
@@ -576,7 +637,11 @@ def parse_dump_frame(text, s: int, e: int, src: str, *, hint: str = "", box=None
     else:
         raise _err(src, head, f"missing column 'radius' (or 'diameter'); columns: {' '.join(names)}")
     use = [idx[c] for c in coord[0]] + [rcol] + ([idx["id"]] if "id" in idx else [])
-    data = _numbers(rows, lines, use, names, src)
+    data = None if block is None else block.numbers(use)
+    if data is None:
+        if block is not None:           # a value np.loadtxt refused: the generic path names its line
+            rows = [r.split() for r in block.rows]
+        data = _numbers(rows, lines, use, names, src)
     xyz = data[:, :3]
     if coord[1]:
         xyz = bounds[:, 0] + xyz * (bounds[:, 1] - bounds[:, 0])
@@ -584,7 +649,7 @@ def parse_dump_frame(text, s: int, e: int, src: str, *, hint: str = "", box=None
     ids = _integers(data[:, 4], lines, "id", src) if "id" in idx else np.arange(n, dtype=np.int64)
     order = np.argsort(ids, kind="stable")
     xyz, radii, ids = xyz[order], radii[order], ids[order]
-    lines = [lines[i] for i in order]
+    lines = lines[order] if isinstance(lines, np.ndarray) else [lines[i] for i in order]
     _check_beads(xyz, radii, ids, lines, src)
     if periodic is None:
         periodic = flags

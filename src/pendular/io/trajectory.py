@@ -72,7 +72,9 @@ class _Lines:
     def __init__(self, lines: list[str], line0: int):
         self._lines, self._line0 = lines, line0
 
-    def __getitem__(self, k: int) -> str:
+    def __getitem__(self, k):
+        if isinstance(k, slice):    # lines [start, stop) of the file (the fast ATOMS path takes a block)
+            return self._lines[k.start - self._line0:k.stop - self._line0]
         return self._lines[k - self._line0]
 
 
@@ -116,7 +118,9 @@ class Trajectory:
             text = data.decode("utf-8")
         except UnicodeDecodeError:
             raise DomainError(f"{e.path}: the frame at TIMESTEP {e.timestep} is not UTF-8 text") from None
-        lines = [ln[:-1] if ln.endswith("\r") else ln for ln in text.split("\n")]
+        lines = text.split("\n")
+        if "\r" in text:
+            lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
         ts, pk = parse_dump_frame(_Lines(lines, e.line0), e.line0, e.line0 + len(lines), e.path,
                                   periodic=self._periodic, length_unit=length_unit,
                                   overlap_tolerance=self._overlap)

@@ -501,6 +501,9 @@ class Simulation:
             ``checkpoint_cb(payload)`` is called instead of/in addition to it.
         threads : numba threads (default: all, but 1 below 50 000 bridges).
         save_state : store the final per-bridge state in the results.
+        A run whose bridges have all ruptured goes on to ``t_end`` with none (the liquid held as
+        films; nothing flows): its output times are recorded with n_alive = 0 and the empty-set
+        observables of :func:`pendular.analysis.observables.summary` (moments 0, never NaN).
         Raises :class:`RunFailed`-free IntegrationError on NaN/inf or a bridge leaving the
         table other than by rupture (``.state``: the last good state).
         """
@@ -531,7 +534,7 @@ class Simulation:
                               "the gap path is not part of the payload")
         self._settle_gaps()
         if self.atol is None:
-            self.atol = 1e-3 * self.params.rtol * float(np.mean(st.V))
+            self.atol = 1e-3 * self.params.rtol * float(np.mean(st.V)) if st.V.size else 0.0
         self.recorder.set_resolution(self.atol, self.params.rtol)
         ck_meta = dict(checkpoint_meta or {})
 
@@ -551,7 +554,10 @@ class Simulation:
 
         Scheme = get_integrator(self.integrator)
         rk = self.ranks
-        if rk is None:
+        pb = scheme = None
+        if self.liquid.n_alive == 0:
+            pass     # no bridge left (a state, not a failure): nothing to integrate, time passes (below)
+        elif rk is None:
             pb = self._make_problem()
         else:   # MPI: st is this rank's local state; self.state the global one, gathered at output times
             if self._gaps_moved:
@@ -559,12 +565,13 @@ class Simulation:
             pb = rk.problem(self.table, self.params, self.model, self.atol)
             pb.event = rk.event_hook(self)   # events and ruptures decided alike on all ranks (parallel.launch)
             st = rk.scatter(st)
-        scheme = Scheme(pb)
-        pb.adopt(st)
-        if self._gaps is not None:
-            self._sync_gaps(pb, st)
+        if pb is not None:
+            scheme = Scheme(pb)
+            pb.adopt(st)
+            if self._gaps is not None:
+                self._sync_gaps(pb, st)
         if rec.n_recorded == 0:
-            self._record(st if rk is None else rk.gather(st, self.state), observers)
+            self._record(st if rk is None or pb is None else rk.gather(st, self.state), observers)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -586,6 +593,9 @@ class Simulation:
             while rec.n_recorded < grid.size:
                 t_out = float(grid[rec.n_recorded])
                 while st.t < t_out:
+                    if pb is None:   # no bridge left: the films hold the liquid; nothing flows until t_end
+                        st.t = t_out
+                        break
                     try:
                         good, t_stop = (None, t_out) if self._gaps is None else self._gap_stop(st, t_out)
                         if good is None:
@@ -603,8 +613,15 @@ class Simulation:
                         if good is None:
                             raise
                     if good is not None and self.liquid.n_alive == 0:
-                        raise RunFailed(f"every bridge has ruptured at t = {st.t:.9g} T0; the engine needs at "
-                                        f"least one bridge to go on (the liquid is in the films)")
+                        # every bridge has ruptured: a state of the run (the liquid is in the films), which
+                        # goes on to t_end with nothing to integrate; the state is the global, empty one
+                        self._gap_memo = None
+                        self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
+                        self._net = self._live_network()
+                        self.state = st = good
+                        rhs_seg0 = st.n_rhs
+                        pb = scheme = None
+                        continue
                     if good is not None:   # bridges ruptured: go on, on the network of the others
                         self._gap_memo = None
                         self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
@@ -630,7 +647,7 @@ class Simulation:
                         if due:
                             save(self.payload())
                             last_ck = now
-                self._record(st if rk is None else rk.gather(st, self.state), observers)
+                self._record(st if rk is None or pb is None else rk.gather(st, self.state), observers)
                 if bar is not None:
                     now = time.perf_counter()
                     wall = now - w0
@@ -642,7 +659,7 @@ class Simulation:
                     bar.set_postfix_str(f"t={st.t:.3g} h={st.h:.2g} {rate:.3g} br-rhs/s" + (f" {eta}" if eta else ""))
                     bar.update(1)
         except IntegrationError as exc:
-            if rk is not None:   # every rank raises the same error (global decisions): gather is safe
+            if rk is not None and pb is not None:   # every rank raises the same error (global decisions): gather is safe
                 exc.index = rk.global_index(exc.index)
                 st = rk.gather(st, self.state)
             exc.state = st

@@ -21,6 +21,14 @@ and on bins chosen per PDF time (``adaptive_*``): k equal-count bins between tha
 time's quantiles, k = min(n_volume_bins, n0 // 10) (at least 1), so every bin holds
 about n / k >= 10 bridges and late, narrow distributions keep k points instead of
 the 2-3 fixed bins they fall into. <theta>(V) is taken on both.
+
+No bridges left (every one ruptured: a state of the run, not a failure). The output
+times are recorded as usual with n_alive = 0: the scalar series follow
+:func:`pendular.analysis.observables.summary`'s empty-set convention (every mean,
+variance, extreme and fraction 0, never NaN; volume_drift and film_V as always), the
+PDFs are 0, <theta>(V) has zero counts (NaN means, the histogram convention) and the
+adaptive bins are log-spaced over the fixed bins' range. A recorder started on no
+bridges at all takes fixed bins over [1e-6, 1] R0^3 and one initial-volume class.
 """
 
 from __future__ import annotations
@@ -54,7 +62,7 @@ class Recorder:
                  tolerances: tuple[float, float] | None = None):
         V0 = np.asarray(V0, dtype=np.float64)
         if tolerances is None:
-            tolerances = (1e-3 * 1e-4 * float(V0.mean()), 1e-4)
+            tolerances = (1e-3 * 1e-4 * float(V0.mean()) if V0.size else 0.0, 1e-4)
         self.set_resolution(*tolerances)
         self.kept_mode: np.ndarray | None = None   # (n0,) int8, set at the first record
         self.V_ref: np.ndarray | None = None       # (n0,) float32: volume when the label was set
@@ -64,8 +72,12 @@ class Recorder:
         self.theta_classes = (float(theta_classes[0]), float(theta_classes[1]))
         self.total0 = float(total0)
         self.pdf_times = np.asarray(sorted(pdf_times), dtype=np.float64)
-        self.pdf_edges = np.geomspace(float(V0.min()) * 0.5, float(V0.max()) * 2.0, int(n_volume_bins) + 1)
-        self.init_edges, self.label = ob.initial_volume_bins(V0, int(n_initial_bins))
+        if V0.size:
+            self.pdf_edges = np.geomspace(float(V0.min()) * 0.5, float(V0.max()) * 2.0, int(n_volume_bins) + 1)
+            self.init_edges, self.label = ob.initial_volume_bins(V0, int(n_initial_bins))
+        else:   # no bridge at the start (see the module docstring)
+            self.pdf_edges = np.geomspace(1e-6, 1.0, int(n_volume_bins) + 1)
+            self.init_edges, self.label = np.array([1e-6, 1.0]), np.zeros(0, np.int16)
         self.t: list[float] = []
         self.rows: list[dict] = []
         self.binned: list[np.ndarray] = []
@@ -128,7 +140,8 @@ class Recorder:
         near_r = (st.theta < lo) & ~near_a
         row["fraction_theta_near_a"] = float(near_a.sum()) / n
         row["fraction_theta_near_r"] = float(near_r.sum()) / n
-        row["fraction_theta_mid"] = 1.0 - row["fraction_theta_near_a"] - row["fraction_theta_near_r"]
+        row["fraction_theta_mid"] = (1.0 - row["fraction_theta_near_a"] - row["fraction_theta_near_r"]
+                                     if st.V.size else 0.0)
         self.t.append(float(st.t))
         self.rows.append(row)
         if st.V.size == self.n0:
@@ -144,7 +157,7 @@ class Recorder:
             m, c = ob.theta_vs_volume(st.V, st.theta, self.pdf_edges)
             self.theta_mean.append(m)
             self.theta_count.append(c)
-            e = ob.adaptive_edges(st.V, self.n_adaptive)
+            e = ob.adaptive_edges(st.V, self.n_adaptive, (self.pdf_edges[0], self.pdf_edges[-1]))
             self.apdf_edges.append(e)
             self.apdf.append(ob.volume_pdf(st.V, e))
             m, c = ob.theta_vs_volume(st.V, st.theta, e)

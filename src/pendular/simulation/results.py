@@ -180,8 +180,12 @@ DIFFUSION_KEYS = ("D_e", "tau_e", "D_e_sliding_theta_r", "tau_e_sliding_theta_r"
 
 
 def _effective_diffusion(sim) -> dict[str, float] | None:
-    """The :data:`DIFFUSION_KEYS` at the final mean volume, S = 0 and the mean xi (SPEC section 3)."""
+    """The :data:`DIFFUSION_KEYS` at the final mean volume, S = 0 and the mean xi (SPEC section 3);
+    None (the keys left out) when no bridge is left: the continuum has no mean volume to take them at."""
     from pendular.transport import effective_diffusion
+
+    if sim.state.V.size == 0:
+        return None
 
     try:
         de = effective_diffusion(sim.table, float(np.mean(sim.state.V)), sim.hysteresis.theta_r,
