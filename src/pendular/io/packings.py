@@ -65,6 +65,11 @@ class Packing:
     R0: float = 1.0
     source: str = ""
     ids: np.ndarray | None = field(default=None)
+    #: (centres, a, b): the pairs (a, b) of ``network.packing.candidate_pairs(centres, box, periodic,
+    #: 2 max(radii))`` that the reader's overlap check found, for the centres array it checked (valid while
+    #: that is ``self.centres`` itself, so a ``dataclasses.replace`` of the centres drops them); else None.
+    #: A trajectory's contact search reuses them instead of searching again.
+    candidates: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))
@@ -152,6 +157,14 @@ def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, perio
     ``n_beads``, ``n_overlaps`` (pairs with a negative gap), ``median_overlap``,
     ``max_overlap`` (relative to the smaller radius, 0 if none).
     """
+    return _check_packing(centres, radii, box, periodic, max_overlap=max_overlap, source=source, ids=ids,
+                          lines=lines)[0]
+
+
+def _check_packing(centres, radii, box, periodic, *, max_overlap: float = 0.05, source: str = "packing",
+                   ids=None, lines=None) -> tuple[dict[str, float], tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`check_packing` and the candidate pairs of its overlap search: (stats, (a, b)); the pairs
+    are those of ``candidate_pairs`` at reach 2 max(radii) on the centres (periodic axes wrapped)."""
     centres = np.asarray(centres, dtype=np.float64)
     radii = np.asarray(radii, dtype=np.float64)
     box = np.asarray(box, dtype=np.float64).reshape(3)
@@ -206,7 +219,7 @@ def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, perio
     a, b = candidate_pairs(X, box, per, d)
     stats = {"n_beads": float(n), "n_overlaps": 0.0, "median_overlap": 0.0, "max_overlap": 0.0}
     if a.size == 0:
-        return stats
+        return stats, (a, b)
     dv = X[b] - X[a]
     for ax in range(3):
         if per[ax]:
@@ -222,7 +235,7 @@ def check_packing(centres: np.ndarray, radii: np.ndarray, box: np.ndarray, perio
         raise DomainError(f"{source}: {who(a[k])} and {who(b[k])} overlap by {ov[k]:.4g} of the smaller radius "
                           f"({100 * ov[k]:.3g} %); allowed overlap_tolerance = {max_overlap:g} "
                           f"({100 * max_overlap:g} %); {nbad} pair(s) over the limit")
-    return stats
+    return stats, (a, b)
 
 
 def _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src, length_unit) -> Packing:
@@ -259,8 +272,9 @@ def _finish(centres, radii, ids, lines, lo, L, periodic, overlap_tolerance, src,
             col[col >= box[ax]] -= box[ax]     # np.mod of a tiny negative can round to L itself
             col[col < 0] = 0.0
     r = radii / R0
-    check_packing(c, r, box, periodic, max_overlap=overlap_tolerance, source=src, ids=ids, lines=lines)
-    return Packing(c, r, box, periodic, R0=R0, source=src, ids=np.asarray(ids, dtype=np.int64))
+    _, pairs = _check_packing(c, r, box, periodic, max_overlap=overlap_tolerance, source=src, ids=ids, lines=lines)
+    # the check's wrap of c is the identity (c is in [0, box) on periodic axes), so its pairs are c's
+    return Packing(c, r, box, periodic, R0=R0, source=src, ids=np.asarray(ids, dtype=np.int64), candidates=(c, *pairs))
 
 
 def _check_beads(centres, radii, ids, lines, src) -> None:

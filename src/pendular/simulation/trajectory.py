@@ -397,7 +397,12 @@ def _touching(pk) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (a < b, sorted) of touching beads (gap <= 0) in ``pk``: one cKDTree search."""
     from pendular.network.packing import candidate_pairs
 
-    ia, ib = candidate_pairs(pk.centres, pk.box, np.array(pk.periodic), 2.0 * float(pk.radii.max()))
+    # the reader's overlap check made the same search (same centres, box and reach): reuse its pairs
+    cand = getattr(pk, "candidates", None)
+    if cand is not None and cand[0] is pk.centres:
+        ia, ib = cand[1], cand[2]
+    else:
+        ia, ib = candidate_pairs(pk.centres, pk.box, np.array(pk.periodic), 2.0 * float(pk.radii.max()))
     keep = _gaps(pk, ia, ib) <= 0.0
     return ia[keep], ib[keep]
 

@@ -149,3 +149,49 @@ def test_length_unit_fixed_by_the_first_frame(tmp_path):
     tr2 = read_trajectory(p, length_unit=0.25)
     assert tr2.R0 == 0.25
     np.testing.assert_allclose(tr2.frame(1).packing.radii, 2.0)
+
+
+def test_fast_atoms_block_equals_the_generic_parse_and_keeps_line_errors(tmp_path, monkeypatch):
+    """The ATOMS block fast path (np.loadtxt on rows checked to hold one value per column) gives the same
+    packing as the generic line-by-line parse, and every row it cannot take goes to the generic path, whose
+    errors name the line."""
+    from pendular.io import packings
+
+    p = GEN.write_sheared_trajectory(tmp_path / "s.dump", 5, 4, 3, n_frames=3, gamma=0.7)[0]
+    fast = [f.packing for f in read_trajectory(p)]
+    monkeypatch.setattr(packings, "_atoms_block", lambda *a: None)      # the generic path only
+    slow = [f.packing for f in read_trajectory(p)]
+    monkeypatch.undo()
+    for a, b in zip(fast, slow):
+        for k in ("centres", "radii", "ids", "box"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    assert packings._atoms_block(["1 2 3", "4 5 6"], 0, 2, 2, 3) is not None
+    for rows in (["1 2 3", "4 5"], ["1 2 3", "4 5 6 7"], ["1 2 3", ""], ["1 2 3", "ITEM: X Y"], ["1 2 3", "4 \u00e9 6"]):
+        assert packings._atoms_block(rows, 0, 2, 2, 3) is None, rows
+    frame = _frame(0, IDS, X)
+    for old, new, msg in (("2.5 1.0 1.0 0.5", "2.5 1.0 1.0", r"line 11: 5 values, but ITEM: ATOMS on line 9 names 6"),
+                          ("2.5 1.0 1.0 0.5", "2.5 1.0 1x 0.5", r"line 11: z = '1x' is not a number"),
+                          ("3 1 5.0", "2 1 5.0", r"line 12: bead id 2 repeats the id of line 11")):
+        (tmp_path / "e.dump").write_text(frame.replace(old, new))
+        with pytest.raises(DomainError, match=msg):
+            read_trajectory(tmp_path / "e.dump")
+
+
+def test_contact_candidates_of_the_reader_are_the_search_of_the_packing(tmp_path):
+    import dataclasses
+
+    from pendular.network.packing import candidate_pairs
+    from pendular.simulation.trajectory import _gaps, _touching
+
+    p = GEN.write_sheared_trajectory(tmp_path / "s.dump", 5, 4, 3, n_frames=2, gamma=0.3)[0]
+    pk = read_trajectory(p).frame(1).packing
+    c, a, b = pk.candidates
+    assert c is pk.centres
+    ra, rb = candidate_pairs(pk.centres, pk.box, np.array(pk.periodic), 2.0 * float(pk.radii.max()))
+    np.testing.assert_array_equal(a, ra)
+    np.testing.assert_array_equal(b, rb)
+    moved = dataclasses.replace(pk, centres=pk.centres[::-1].copy())   # stale candidates are not used
+    ta, tb = _touching(moved)
+    fa, fb = candidate_pairs(moved.centres, moved.box, np.array(moved.periodic), 2.0 * float(moved.radii.max()))
+    keep = _gaps(moved, fa, fb) <= 0.0
+    assert ta.size and np.array_equal(ta, fa[keep]) and np.array_equal(tb, fb[keep])
