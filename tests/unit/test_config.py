@@ -52,7 +52,8 @@ KEYS = {
     "runtime": ["threads", "backend", "progress", "seed"],
     "prepare": ["n_beads", "r_pol", "R_plus_m", "density", "W", "theta_a_deg", "mu", "gamma", "frequency_hz",
                 "amplitude_m", "cycles", "seed", "box_xy", "steps_per_cycle", "tol", "max_iter", "v_new",
-                "settle_ke", "max_settle_s", "ordering"],
+                "settle_ke", "max_settle_s", "ordering", "flow", "T0_s", "theta_r_deg", "flow_every"],
+    "trajectory": ["files", "dt_s", "T0_s", "h0_m", "R0_m", "v_new"],
     "sweep": ["dtheta_deg", "models", "r_pol", "agitation"],
 }
 
@@ -86,7 +87,10 @@ RANGES = [
     ("prepare.R_plus_m", float, 1e-7, 1.0, False, False, NO_WALL),
     ("prepare.density", float, 0.0, 1e5, True, False, NO_WALL),
     ("prepare.W", float, 0.0, 0.3, True, True, NO_WALL),
-    ("prepare.theta_a_deg", float, 0.0, 85.0, False, False, NO_WALL),
+    ("prepare.theta_a_deg", float, 0.0, 85.0, False, False, {"prepare": {"cycles": 0, "theta_r_deg": 0.0}}),
+    ("prepare.T0_s", float, 0.0, 1e30, True, False, NO_WALL),
+    ("prepare.theta_r_deg", float, 0.0, 85.0, False, False, {"prepare": {"cycles": 0, "theta_a_deg": 85.0}}),
+    ("prepare.flow_every", int, 1, 10 ** 6, False, False, NO_WALL),
     ("prepare.mu", float, 0.0, 10.0, False, False, NO_WALL),
     ("prepare.gamma", float, 0.0, 100.0, False, False, NO_WALL),
     ("prepare.frequency_hz", float, 0.0, 1e5, True, False, NO_WALL),

@@ -347,6 +347,14 @@ class PrepareSection(Section):
     ordering: Literal["key", "slabs"] = txt("key", doc="Gauss-Seidel sweep order: key (the serial contact-key "
                                                         "order) or slabs (x slabs, parallel on several threads, "
                                                         "the same bed on any thread count; only for idle cores)")
+    flow: Literal["none", "coupled"] = txt("none", doc="liquid flow while shaken and settling: none (the paper's "
+                                                        "set-up A, events only) or coupled (the network model's "
+                                                        "flow between the CD steps)")
+    T0_s: float = num(2.1e5, lo=0.0, hi=1e30, lo_open=True, unit="s",
+                      doc="flow time unit T0 of flow = coupled (pendular timescales; 2.1e5 s: the paper's)")
+    theta_r_deg: float = num(7.0, lo=0.0, hi=85.0, unit="deg",
+                             doc="receding angle of the flowing bridges (flow = coupled; <= theta_a_deg)")
+    flow_every: int = num(10, lo=1, hi=10 ** 6, doc="CD steps per flow segment (flow = coupled)")
 
     @model_validator(mode="after")
     def _wall_step(self) -> "PrepareSection":
@@ -354,6 +362,9 @@ class PrepareSection(Section):
                                  self.steps_per_cycle, self.cycles)
         if msg:
             raise cross_error(msg)
+        if self.theta_r_deg > self.theta_a_deg:
+            raise cross_error(f"prepare.theta_r_deg = {self.theta_r_deg:g} is outside the allowed range "
+                              f"[0, {self.theta_a_deg:g}] deg (<= prepare.theta_a_deg)")
         return self
 
     def to_prepare_config(self) -> Any:
