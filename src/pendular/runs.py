@@ -277,15 +277,27 @@ def diffusion_line(D_e: float, tau_e: float) -> str:
     return f"D_e = {D_e:.6g} R0^2/T0, tau_e = {tau_e:.6g} T0"
 
 
+_TRANSPORT_COMPILE_S = 40
+"""Rough wall time [s] of compiling the transport kernels on one core (a first run; for the notice)."""
+
+
 def _compile_notice(cfg, log: Log) -> None:
-    """One log line before a run whose numba kernels are not in numba's cache yet (a first run)."""
+    """One log line before each group of numba kernels that is not in numba's cache yet (a first run).
+
+    The exact solver is compiled (or loaded) when its module is imported, and says so itself through
+    ``bridge._export``'s notice, sent here to ``log``; then the transport kernels, compiled by the
+    run's first step.
+    """
     if getattr(getattr(cfg, "runtime", None), "backend", "numba") != "numba":
         return
-    from pendular.backends.numba_kernels import COMPILE_S, kernels_cold
+    from pendular.bridge import _export
+
+    _export.set_notice(log)
+    from pendular.backends.numba_kernels import kernels_cold
 
     if kernels_cold():
-        log(f"pendular: compiling the numba kernels once for this install (about {COMPILE_S} s on "
-            "one core; later runs load them from numba's cache)...")
+        log(f"pendular: compiling the transport kernels once for this install (about {_TRANSPORT_COMPILE_S} s "
+            "on one core, at the first step; later runs load them from numba's cache)...")
 
 
 def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,

@@ -13,13 +13,16 @@ Part of the solver split of :mod:`pendular.bridge.profile` (which re-exports the
 
 import math
 
+import numba
 import numpy as np
+from numba import carray
 
 from pendular._jit import jit
-from pendular.bridge._ode import _HALF_PI, _R_N, _R_STATUS, TOL, _length_scale, shoot
+from pendular.bridge._export import Exported, compile_all, data_ptr
+from pendular.bridge._ode import _HALF_PI, _R_N, _R_STATUS, TOL, _length_scale, shoot_x
 from pendular.bridge._shooting import (
     BEYOND_RUPTURE, BAD_INPUT, NOT_CONVERGED, OK, _check_inputs, _det_rp, _event_of, _fill_out, _jac_col,
-    _newton, _residuals, _sliding_mode, _sliding_s0,
+    _newton, _residuals, _sliding_mode, _sliding_s0, _typed,
 )
 
 
@@ -86,7 +89,7 @@ def _arc_point(mode, V, theta, xa, ta, sigma, c, tol, Ls, res, x, t):
         x[i] = xa[i] + sigma * ta[i] * c[i]
     if x[0] <= 0.0:
         return False
-    shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+    shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
     if res[_R_STATUS] != 0:
         return False
     _residuals(mode, theta, V, Ls, res, F)
@@ -114,7 +117,7 @@ def _arc_point(mode, V, theta, xa, ta, sigma, c, tol, Ls, res, x, t):
             for i in range(3):
                 xt[i] = x[i] + lam * d[i] * c[i]
             if xt[0] > 0.0:
-                shoot(xt[0], xt[1], xt[2], tol, Ls, V, res, event, target)
+                shoot_x(xt[0], xt[1], xt[2], tol, Ls, V, res, event, target)
                 if res[_R_STATUS] == 0:
                     _residuals(mode, theta, V, Ls, res, Fn)
                     arc = 0.0
@@ -127,7 +130,7 @@ def _arc_point(mode, V, theta, xa, ta, sigma, c, tol, Ls, res, x, t):
                         break
             lam *= 0.5
         if not accepted:
-            shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+            shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
             converged = nF < 1e-10
             break
         small = True
@@ -228,7 +231,7 @@ def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
     return NOT_CONVERGED, 0, 0.0
 
 
-@jit
+@_typed("int64(float64, float64, int64, float64, float64, float64[::1], float64[::1], float64, float64[::1], float64[::1], float64[::1])")
 def _refine(V, theta, kind, S_t, tol, xa, ta, h, c, base_x, x):
     """Illinois root along the arc from xa: kind 1 the end of stability (det = 0), kind 2 S = S_t.
 
@@ -242,7 +245,7 @@ def _refine(V, theta, kind, S_t, tol, xa, ta, h, c, base_x, x):
     lo = 0.0
     hi = h
     event, target = _event_of(mode, theta)
-    shoot(xa[0], xa[1], xa[2], tol, Ls, V, res, event, target)
+    shoot_x(xa[0], xa[1], xa[2], tol, Ls, V, res, event, target)
     if res[_R_STATUS] != 0:
         return NOT_CONVERGED
     if kind == 1:
@@ -364,7 +367,7 @@ def _sliding_on_family(V, S, theta, tol, out):
         return
     # Numerically at the fold itself: keep the family point.
     event, target = _event_of(mode, theta)
-    shoot(x[0], x[1], S, tol, Ls, V, res, event, target)
+    shoot_x(x[0], x[1], S, tol, Ls, V, res, event, target)
     if res[_R_STATUS] != 0:
         out[0] = NOT_CONVERGED
         return
@@ -372,8 +375,8 @@ def _sliding_on_family(V, S, theta, tol, out):
 
 
 @jit
-def rupture_nb(V, theta, tol=TOL):
-    """The bridge at the rupture fold of the constant-volume sliding family.
+def _rupture_core(V, theta, tol):
+    """The bridge at the rupture fold of the constant-volume sliding family (see :func:`rupture_nb`).
 
     V [R^3] > 0, theta [rad] in [0, pi/2).  Returns float64[8]
     ``[status, P, beta, theta, r_neck, force, V, S_star]``: the largest gap
@@ -392,7 +395,7 @@ def rupture_nb(V, theta, tol=TOL):
     mode = _sliding_mode(theta)
     event, target = _event_of(mode, theta)
     res = np.empty(_R_N)
-    shoot(fold_x[0], fold_x[1], fold_x[2], tol, _length_scale(base_x[0], base_x[1]), V, res, event, target)
+    shoot_x(fold_x[0], fold_x[1], fold_x[2], tol, _length_scale(base_x[0], base_x[1]), V, res, event, target)
     if res[_R_STATUS] != 0:
         out[0] = NOT_CONVERGED
         return out
@@ -412,7 +415,7 @@ def _fold_system(mode, theta, V, x, c, tol, Ls, res, G, J):
     vanishes exactly where :func:`_det_rp` does.  Returns False if the shot fails.
     """
     event, target = _event_of(mode, theta)
-    shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+    shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
     if res[_R_STATUS] != 0:
         return False
     _residuals(mode, theta, V, Ls, res, G)
@@ -431,7 +434,7 @@ _FOLD_MAXIT = 20
 
 
 @jit
-def fold_from_nb(V, theta, r0, P, S, tol=TOL):
+def _fold_from_core(V, theta, r0, P, S, tol):
     """The rupture fold S*(V, theta) by Newton iteration from a nearby fold point (r0, P, S).
 
     Solves the extended system F1 = F2 = 0, D = 0 (:func:`_fold_system`) for
@@ -508,3 +511,67 @@ def fold_from_nb(V, theta, r0, P, S, tol=TOL):
         if not (x[0] > 0.0) or x[2] < 0.0:
             return out
     return out
+
+
+# The C entry points (see ``_export``): one compiled copy of each solver, whatever calls it.
+def _rupture_entry(V, theta, tol, out_ptr):
+    out = carray(out_ptr, 8)
+    try:
+        o = _rupture_core(V, theta, tol)
+    except Exception:  # noqa: BLE001 - only ZeroDivisionError can be raised in nopython mode here
+        return 1
+    for k in range(8):
+        out[k] = o[k]
+    return 0
+
+
+def _fold_from_entry(V, theta, r0, P, S, tol, out_ptr):
+    out = carray(out_ptr, 8)
+    try:
+        o = _fold_from_core(V, theta, r0, P, S, tol)
+    except Exception:  # noqa: BLE001
+        return 1
+    for k in range(8):
+        out[k] = o[k]
+    return 0
+
+
+_RUPTURE = Exported(_rupture_entry, "int32(f8, f8, f8, CPointer(f8))", "pendular_exact_rupture_1")
+_FOLD_FROM = Exported(_fold_from_entry, "int32(f8, f8, f8, f8, f8, f8, CPointer(f8))", "pendular_exact_fold_from_1")
+_rupture_ext = _RUPTURE.ext
+_fold_from_ext = _FOLD_FROM.ext
+
+if numba.config.DISABLE_JIT:
+    def rupture_nb(V, theta, tol=TOL):
+        return _rupture_core(V, theta, tol)
+
+    def fold_from_nb(V, theta, r0, P, S, tol=TOL):
+        return _fold_from_core(V, theta, r0, P, S, tol)
+else:
+    @jit
+    def rupture_nb(V, theta, tol=TOL):
+        """The bridge at the rupture fold of the constant-volume sliding family.
+
+        V [R^3] > 0, theta [rad] in [0, pi/2).  Returns float64[8]
+        ``[status, P, beta, theta, r_neck, force, V, S_star]``: the largest gap
+        S_star [R] at which a (marginally stable) sliding bridge of volume V exists.
+        Calls the one compiled copy of :func:`_rupture_core` (``_export``).
+        """
+        out = np.empty(8)
+        if _rupture_ext(V, theta, tol, data_ptr(out)) != 0:
+            raise ZeroDivisionError("division by zero in the exact solver (rupture)")
+        return out
+
+    @jit
+    def fold_from_nb(V, theta, r0, P, S, tol=TOL):
+        """The rupture fold S*(V, theta) by Newton iteration from a nearby fold point (r0, P, S).
+
+        See :func:`_fold_from_core`; returns float64[8] as :func:`rupture_nb`, status
+        NOT_CONVERGED when the iteration fails. Calls its one compiled copy (``_export``).
+        """
+        out = np.empty(8)
+        if _fold_from_ext(V, theta, r0, P, S, tol, data_ptr(out)) != 0:
+            raise ZeroDivisionError("division by zero in the exact solver (fold)")
+        return out
+
+    compile_all([_RUPTURE, _FOLD_FROM], "the exact bridge solver")

@@ -31,9 +31,12 @@ these names); the solvers on top of :func:`shoot` are in ``_shooting`` and ``_fo
 
 import math
 
+import numba
 import numpy as np
+from numba import carray
 
 from pendular._jit import jit
+from pendular.bridge._export import Exported, compile_all, data_ptr
 
 TOL = 1e-11
 """Default local error tolerance of the ODE integration (scaled, see module docstring)."""
@@ -351,6 +354,34 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
             res[_R_STATUS] = 5
             return
     res[_R_STATUS] = 0
+
+
+def _shoot_entry(r0, P, S, tol, Ls, Vs, res_ptr, event, target):
+    """C entry point of :func:`shoot` (res as a pointer to _R_N float64); 0 ok, 1 it raised."""
+    res = carray(res_ptr, _R_N)
+    try:
+        shoot(r0, P, S, tol, Ls, Vs, res, event, target)
+    except Exception:  # noqa: BLE001 - only ZeroDivisionError can be raised in nopython mode here
+        return 1
+    return 0
+
+
+_SHOOT = Exported(_shoot_entry, "int32(f8, f8, f8, f8, f8, f8, CPointer(f8), int64, f8)", "pendular_exact_shoot_1")
+_shoot_ext = _SHOOT.ext
+
+if numba.config.DISABLE_JIT:
+    shoot_x = shoot
+else:
+    @jit
+    def shoot_x(r0, P, S, tol, Ls, Vs, res, event, target):
+        """:func:`shoot` through its one compiled copy (the solver's kernels call this, not ``shoot``).
+
+        ``res`` must be a C-contiguous float64 array of length _R_N.
+        """
+        if _shoot_ext(r0, P, S, tol, Ls, Vs, data_ptr(res), event, target) != 0:
+            raise ZeroDivisionError("division by zero in the exact solver's shot")
+
+    compile_all([_SHOOT], "the exact bridge solver")
 
 
 @jit

@@ -13,11 +13,18 @@ Part of the solver split of :mod:`pendular.bridge.profile` (which re-exports the
 
 import math
 
+import numba
 import numpy as np
 
 from pendular._jit import jit
+
+
+def _typed(sig):
+    """A cached kernel with one explicit signature: calls with constant arguments (numba types them as
+    literals) convert to it instead of compiling a specialisation per constant."""
+    return numba.njit(sig, cache=True, nogil=True)
 from pendular.bridge._ode import (
-    _HALF_PI, _R_A, _R_BETA, _R_DANG, _R_DG, _R_DV, _R_G, _R_N, _R_STATUS, _R_V, _length_scale, shoot,
+    _HALF_PI, _R_A, _R_BETA, _R_DANG, _R_DG, _R_DV, _R_G, _R_N, _R_STATUS, _R_V, _length_scale, shoot_x,
 )
 
 # Status codes of ``out[0]``.
@@ -28,7 +35,7 @@ BAD_INPUT = 3
 UNSTABLE_BRANCH = 4
 
 
-@jit
+@_typed("Tuple((int64, float64))(int64, float64)")
 def _event_of(mode, ang):
     """Event type and target of the shot used by a solver mode (see :func:`_residuals`)."""
     if mode == 2:
@@ -38,7 +45,7 @@ def _event_of(mode, ang):
     return 0, 0.0
 
 
-@jit
+@_typed("void(int64, float64, float64, float64, float64[::1], float64[::1])")
 def _residuals(mode, ang, V, Ls, res, F):
     """Residuals of the two conditions on a shot.
 
@@ -55,7 +62,7 @@ def _residuals(mode, ang, V, Ls, res, F):
     F[1] = res[_R_V] / V - 1.0
 
 
-@jit
+@_typed("void(int64, float64, float64, float64[::1], int64, float64[::1])")
 def _jac_col(mode, V, Ls, res, p, col):
     """Column p (0 = r0, 1 = P, 2 = S) of the Jacobian of :func:`_residuals`."""
     if mode == 0:
@@ -65,7 +72,7 @@ def _jac_col(mode, V, Ls, res, p, col):
     col[1] = res[_R_DV + p] / V
 
 
-@jit
+@_typed("boolean(int64, float64, float64, float64[::1], int64, int64, float64, float64, float64[::1], int64)")
 def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
     """Damped Newton iteration on two of the three unknowns x = [r0, P, S] (indices free0, free1).
 
@@ -78,13 +85,13 @@ def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
     c0 = np.empty(2)
     c1 = np.empty(2)
     xt = np.empty(3)
-    shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+    shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
     for _ in range(8):
         if res[_R_STATUS] == 0:
             break
         # A starting guess whose meridian misses the event: relax the curvature towards 1/r0.
         x[1] = 0.8 * x[1] + 0.2 / x[0]
-        shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+        shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
     if res[_R_STATUS] != 0:
         return False
     _residuals(mode, ang, V, Ls, res, F)
@@ -120,7 +127,7 @@ def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
             xt[free0] = x[free0] + lam * d0
             xt[free1] = x[free1] + lam * d1
             if xt[0] > 0.0 and xt[2] >= 0.0:
-                shoot(xt[0], xt[1], xt[2], tol, Ls, V, res, event, target)
+                shoot_x(xt[0], xt[1], xt[2], tol, Ls, V, res, event, target)
                 if res[_R_STATUS] == 0:
                     _residuals(mode, ang, V, Ls, res, Fn)
                     nFn = max(abs(Fn[0]), abs(Fn[1]))
@@ -130,7 +137,7 @@ def _newton(mode, V, ang, x, free0, free1, tol, Ls, res, maxit):
             lam *= 0.5
         if not accepted:
             # At the noise floor of the integration no step decreases the residual: converged.
-            shoot(x[0], x[1], x[2], tol, Ls, V, res, event, target)
+            shoot_x(x[0], x[1], x[2], tol, Ls, V, res, event, target)
             return nF < 1e-10
         small = abs(xt[free0] - x[free0]) <= 1e-14 * (abs(x[free0]) + 1e-300) and \
             abs(xt[free1] - x[free1]) <= 1e-14 * (abs(x[free1]) + 1e-300)
@@ -243,7 +250,7 @@ def _pinned_guess(V, S, beta):
     return 0.9 * math.sin(beta), -1.0
 
 
-@jit
+@_typed("void(float64[::1], float64[::1], int64, float64, int64, float64[::1])")
 def _fill_out(res, x, mode, ang, status, out):
     """Fill out = [status, P, beta, theta, r_neck, force, V] from a converged shot."""
     r0 = x[0]

@@ -35,15 +35,18 @@ entry is finite.
 
 import math
 
+import numba
 import numpy as np
+from numba import carray
 
 from pendular._jit import jit
+from pendular.bridge._export import Exported, compile_all, data_ptr
 
 # The solver's kernels and constants, re-exported: callers use ``profile.<name>``.
 from pendular.bridge._ode import (  # noqa: F401
     TOL, _A_MAX, _HALF_PI, _MAX_STEPS, _NY, _R_A, _R_BETA, _R_DANG, _R_DBETA, _R_DG, _R_DRIFT, _R_DV, _R_G,
     _R_N, _R_NEV, _R_NSTEP, _R_R, _R_S, _R_STATUS, _R_V, _R_Z, _err_norm, _event_fn, _length_scale, _rhs,
-    _step, shoot, shoot_reference,
+    _step, shoot, shoot_reference, shoot_x,
 )
 from pendular.bridge._shooting import (  # noqa: F401
     BAD_INPUT, BEYOND_RUPTURE, NOT_CONVERGED, OK, THETA_SWITCH, UNSTABLE_BRANCH, _check_inputs, _det_rp,
@@ -61,8 +64,8 @@ change its output (table cache key)."""
 
 
 @jit
-def sliding_nb(V, S, theta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
-    """Sliding-contact-line bridge of volume V at gap S with contact angle theta.
+def _sliding_core(V, S, theta, r0_guess, P_guess, tol):
+    """Sliding-contact-line bridge of volume V at gap S with contact angle theta (see :func:`sliding_nb`).
 
     V [R^3] > 0, S [R] >= 0, theta [rad] in [0, pi/2).  Optional warm start from
     a neighbouring solution (r0_guess [R], P_guess [gamma/R]); r0_guess <= 0
@@ -97,9 +100,48 @@ def sliding_nb(V, S, theta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
     return out
 
 
+def _sliding_entry(V, S, theta, r0_guess, P_guess, tol, out_ptr):
+    """C entry point of :func:`_sliding_core` (see ``_export``): 0 ok, 1 it raised."""
+    out = carray(out_ptr, 7)
+    try:
+        o = _sliding_core(V, S, theta, r0_guess, P_guess, tol)
+    except Exception:  # noqa: BLE001 - only ZeroDivisionError can be raised in nopython mode here
+        return 1
+    for k in range(7):
+        out[k] = o[k]
+    return 0
+
+
+_SLIDING = Exported(_sliding_entry, "int32(f8, f8, f8, f8, f8, f8, CPointer(f8))", "pendular_exact_sliding_1")
+_sliding_ext = _SLIDING.ext
+
+if numba.config.DISABLE_JIT:
+    def sliding_nb(V, S, theta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
+        return _sliding_core(V, S, theta, r0_guess, P_guess, tol)
+else:
+    @jit
+    def sliding_nb(V, S, theta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
+        """Sliding-contact-line bridge of volume V at gap S with contact angle theta.
+
+        V [R^3] > 0, S [R] >= 0, theta [rad] in [0, pi/2).  Optional warm start from
+        a neighbouring solution (r0_guess [R], P_guess [gamma/R]); r0_guess <= 0
+        means cold start from the toroidal approximation.  Returns float64[7]
+        ``[status, P, beta, theta, r_neck, force, V]``; status 0 ok, 2 beyond the
+        rupture gap, 1 not converged, 3 bad input.  Only the stable branch (the one
+        connected to S = 0) is returned. Every caller, compiled or not, runs the one
+        compiled copy of the solver (``_export``).
+        """
+        out = np.empty(7)
+        if _sliding_ext(V, S, theta, r0_guess, P_guess, tol, data_ptr(out)) != 0:
+            raise ZeroDivisionError("division by zero in the exact solver (sliding)")
+        return out
+
+    compile_all([_SLIDING], "the exact bridge solver")
+
+
 @jit
-def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
-    """Pinned-contact-line bridge of volume V at gap S with filling angle beta (theta follows).
+def _pinned_core(V, S, beta, r0_guess, P_guess, tol):
+    """Pinned-contact-line bridge of volume V at gap S with filling angle beta (see :func:`pinned_nb`).
 
     V [R^3] > 0, S [R] >= 0, beta [rad] in (0, pi/2).  Warm start as in
     :func:`sliding_nb`.  Returns ``[status, P, beta, theta, r_neck, force, V]``;
@@ -224,6 +266,42 @@ def _pinned_from_sliding(V, S, beta, tol, out):
     out[0] = NOT_CONVERGED
 
 
+def _pinned_entry(V, S, beta, r0_guess, P_guess, tol, out_ptr):
+    """C entry point of :func:`_pinned_core` (see ``_export``): 0 ok, 1 it raised."""
+    out = carray(out_ptr, 7)
+    try:
+        o = _pinned_core(V, S, beta, r0_guess, P_guess, tol)
+    except Exception:  # noqa: BLE001
+        return 1
+    for k in range(7):
+        out[k] = o[k]
+    return 0
+
+
+_PINNED = Exported(_pinned_entry, "int32(f8, f8, f8, f8, f8, f8, CPointer(f8))", "pendular_exact_pinned_1")
+_pinned_ext = _PINNED.ext
+
+if numba.config.DISABLE_JIT:
+    def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
+        return _pinned_core(V, S, beta, r0_guess, P_guess, tol)
+else:
+    @jit
+    def pinned_nb(V, S, beta, r0_guess=-1.0, P_guess=0.0, tol=TOL):
+        """Pinned-contact-line bridge of volume V at gap S with filling angle beta (theta follows).
+
+        V [R^3] > 0, S [R] >= 0, beta [rad] in (0, pi/2).  Warm start as in
+        :func:`sliding_nb`.  Returns ``[status, P, beta, theta, r_neck, force, V]``;
+        theta may lie outside [0, pi/2) (the caller decides what is physical).
+        Runs the one compiled copy of the solver (``_export``).
+        """
+        out = np.empty(7)
+        if _pinned_ext(V, S, beta, r0_guess, P_guess, tol, data_ptr(out)) != 0:
+            raise ZeroDivisionError("division by zero in the exact solver (pinned)")
+        return out
+
+    compile_all([_PINNED], "the exact bridge solver")
+
+
 @jit
 def rupture_gap_nb(V, theta, tol=TOL):
     """Exact rupture gap S* [R] of a sliding bridge of volume V [R^3] and contact angle theta [rad].
@@ -238,7 +316,7 @@ def rupture_gap_nb(V, theta, tol=TOL):
 def shot_detail_nb(r0, P, S, tol=TOL):
     """Raw shot result (float64[17], layout in the module's _R_* constants) for tests and diagnostics."""
     res = np.empty(_R_N)
-    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
+    shoot_x(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
     return res
 
 
@@ -249,7 +327,7 @@ def profile_points_nb(r0, P, S, n, tol=TOL):
     Returns (z, r) float64[n + 1] arrays [R]; both empty if the shot fails.
     """
     res = np.empty(_R_N)
-    shoot(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
+    shoot_x(r0, P, S, tol, _length_scale(r0, P), max(r0 ** 3, 1e-300), res, 0, 0.0)
     if res[_R_STATUS] != 0:
         return np.empty(0), np.empty(0)
     zs = np.empty(n + 1)
