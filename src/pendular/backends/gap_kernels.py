@@ -280,3 +280,11 @@ def project_sliding_gap(fast, V, beta, theta, mode, P):
     gen = fast.gen
     if gen.shape[0]:
         _gap_project(*gap_args(fast.gap), gen, V, fast.S, xi_arg(fast.xi), beta, theta, mode, P)
+
+
+def kernels_cold() -> bool:
+    """True when a gap-law kernel is not in numba's cache yet (``numba_kernels.kernels_cold`` lists
+    only the general and fast-law kernels; a run whose bridges have gaps also compiles these)."""
+    from pendular._jit import cache_is_cold
+
+    return cache_is_cold(_gap_trials, _gap_flags, gap_commits, gap_stiffness, _gap_project)

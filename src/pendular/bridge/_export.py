@@ -76,6 +76,11 @@ def data_ptr(typingctx, arr):
     return types.CPointer(arr.dtype)(arr), codegen
 
 
+once = numba.njit(inline="always", nogil=True)
+"""Decorator for the body of an entry point: inlined (numba IR) into its one caller, the entry, so the
+body is not also compiled, optimised and turned into machine code as a kernel of its own."""
+
+
 def _cold(cf: CFunc) -> bool:
     try:
         return not os.path.exists(cf._cache._cache_file._index_path)

@@ -18,7 +18,7 @@ import numpy as np
 from numba import carray
 
 from pendular._jit import jit
-from pendular.bridge._export import Exported, compile_all, data_ptr
+from pendular.bridge._export import Exported, compile_all, data_ptr, once
 from pendular.bridge._ode import _HALF_PI, _R_N, _R_STATUS, TOL, _length_scale, shoot_x
 from pendular.bridge._shooting import (
     BEYOND_RUPTURE, BAD_INPUT, NOT_CONVERGED, OK, _check_inputs, _det_rp, _event_of, _fill_out, _jac_col,
@@ -231,7 +231,8 @@ def _follow(V, theta, S_stop, tol, xa, ta, xb, c, base_x):
     return NOT_CONVERGED, 0, 0.0
 
 
-@_typed("int64(float64, float64, int64, float64, float64, float64[::1], float64[::1], float64, float64[::1], float64[::1], float64[::1])")
+@_typed("int64(float64, float64, int64, float64, float64, float64[::1], float64[::1], float64, float64[::1], "
+        "float64[::1], float64[::1])")
 def _refine(V, theta, kind, S_t, tol, xa, ta, h, c, base_x, x):
     """Illinois root along the arc from xa: kind 1 the end of stability (det = 0), kind 2 S = S_t.
 
@@ -374,7 +375,7 @@ def _sliding_on_family(V, S, theta, tol, out):
     _fill_out(res, x, mode, theta, OK, out)
 
 
-@jit
+@once
 def _rupture_core(V, theta, tol):
     """The bridge at the rupture fold of the constant-volume sliding family (see :func:`rupture_nb`).
 
@@ -433,7 +434,7 @@ _FOLD_STEP = 0.05    # largest scaled Newton step of the fold iteration (it star
 _FOLD_MAXIT = 20
 
 
-@jit
+@once
 def _fold_from_core(V, theta, r0, P, S, tol):
     """The rupture fold S*(V, theta) by Newton iteration from a nearby fold point (r0, P, S).
 

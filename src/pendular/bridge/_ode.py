@@ -36,7 +36,7 @@ import numpy as np
 from numba import carray
 
 from pendular._jit import jit
-from pendular.bridge._export import Exported, compile_all, data_ptr
+from pendular.bridge._export import Exported, compile_all, data_ptr, once
 
 TOL = 1e-11
 """Default local error tolerance of the ODE integration (scaled, see module docstring)."""
@@ -356,11 +356,14 @@ def shoot(r0, P, S, tol, Ls, Vs, res, event=0, target=0.0):
     res[_R_STATUS] = 0
 
 
+_shoot_once = once(shoot.py_func)
+
+
 def _shoot_entry(r0, P, S, tol, Ls, Vs, res_ptr, event, target):
     """C entry point of :func:`shoot` (res as a pointer to _R_N float64); 0 ok, 1 it raised."""
     res = carray(res_ptr, _R_N)
     try:
-        shoot(r0, P, S, tol, Ls, Vs, res, event, target)
+        _shoot_once(r0, P, S, tol, Ls, Vs, res, event, target)
     except Exception:  # noqa: BLE001 - only ZeroDivisionError can be raised in nopython mode here
         return 1
     return 0

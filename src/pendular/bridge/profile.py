@@ -13,9 +13,14 @@ modules along its seams, and every name other modules use is re-exported here:
 * ``_folds``: pseudo-arclength continuation of the constant-(V, theta) sliding
   family and its rupture fold (:func:`rupture_nb`, :func:`fold_from_nb`).
 
-numba's disk cache invalidates a kernel only when its own file changes, and the
-kernels here and in ``_folds`` inline those of ``_shooting`` and ``_ode``: after
-editing one of these modules delete ``bridge/__pycache__/*.nb[ic]``.
+The shot and the four public solvers (:func:`sliding_nb`, :func:`pinned_nb`,
+:func:`rupture_nb`, :func:`fold_from_nb`) are compiled once each, as C entry points
+that every other kernel calls by symbol (``_export``): the table build, the lookups
+and the transport laws no longer carry a copy of the solver, and they pick up a
+changed solver without recompiling. Inside the solver, numba's disk cache
+invalidates a kernel only when its own file changes, and the kernels here and in
+``_folds`` link those of ``_shooting``: after editing one of these modules delete
+``bridge/__pycache__/*.nb[ic]``.
 
 Solvers on top of the shot (damped Newton iterations with this exact Jacobian):
 sliding (V, S, theta -> r0, P), pinned (V, S, beta -> r0, P), and the
@@ -40,7 +45,7 @@ import numpy as np
 from numba import carray
 
 from pendular._jit import jit
-from pendular.bridge._export import Exported, compile_all, data_ptr
+from pendular.bridge._export import Exported, compile_all, data_ptr, once
 
 # The solver's kernels and constants, re-exported: callers use ``profile.<name>``.
 from pendular.bridge._ode import (  # noqa: F401
@@ -63,7 +68,7 @@ SOLVER_VERSION = "4"
 change its output (table cache key)."""
 
 
-@jit
+@once
 def _sliding_core(V, S, theta, r0_guess, P_guess, tol):
     """Sliding-contact-line bridge of volume V at gap S with contact angle theta (see :func:`sliding_nb`).
 
@@ -139,7 +144,7 @@ else:
     compile_all([_SLIDING], "the exact bridge solver")
 
 
-@jit
+@once
 def _pinned_core(V, S, beta, r0_guess, P_guess, tol):
     """Pinned-contact-line bridge of volume V at gap S with filling angle beta (see :func:`pinned_nb`).
 
