@@ -277,7 +277,7 @@ def diffusion_line(D_e: float, tau_e: float) -> str:
     return f"D_e = {D_e:.6g} R0^2/T0, tau_e = {tau_e:.6g} T0"
 
 
-_TRANSPORT_COMPILE_S = 40
+_TRANSPORT_COMPILE_S = 20
 """Rough wall time [s] of compiling the transport kernels on one core (a first run; for the notice)."""
 
 
@@ -296,8 +296,8 @@ def _compile_notice(cfg, log: Log) -> None:
     from pendular.backends.numba_kernels import kernels_cold
 
     if kernels_cold():
-        log(f"pendular: compiling the transport kernels once for this install (about {_TRANSPORT_COMPILE_S} s "
-            "on one core, at the first step; later runs load them from numba's cache)...")
+        log(f"pendular: compiling the numba kernels once for this install (the transport kernels, about "
+            f"{_TRANSPORT_COMPILE_S} s on one core, at the first step; later runs load them from numba's cache)...")
 
 
 def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,

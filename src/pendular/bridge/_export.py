@@ -40,7 +40,7 @@ from numba.core import sigutils
 from numba.core.ccallback import CFunc
 from numba.extending import intrinsic
 
-_SOLVER_COMPILE_S = 30
+_SOLVER_COMPILE_S = 40
 """Rough wall time [s] of compiling all exported solver entry points on one core (for the notice)."""
 
 
@@ -118,8 +118,8 @@ def compile_all(entries, what: str = "the numba kernels", seconds: int = _SOLVER
     t0 = time.perf_counter()
     if not announced and notice is not None and any(e.cold() for e in entries):
         announced = True
-        notice(f"pendular: compiling {what} once for this install (about {seconds} s on one core; "
-               "later runs load them from numba's cache)...")
+        notice(f"pendular: compiling the numba kernels once for this install ({what}, about {seconds} s on "
+               "one core; later runs load them from numba's cache)...")
     for e in entries:
         e.cfunc.compile()
         _llvm.add_symbol(e.symbol, e.cfunc.address)
