@@ -298,6 +298,13 @@ def _compile_notice(cfg, log: Log) -> None:
     if kernels_cold():
         log(f"pendular: compiling the numba kernels once for this install (the transport kernels, about "
             f"{_TRANSPORT_COMPILE_S} s on one core, at the first step; later runs load them from numba's cache)...")
+    network = getattr(cfg, "network", None)
+    if getattr(network, "source", "lattice") != "lattice":
+        from pendular.backends import gap_kernels
+
+        if gap_kernels.kernels_cold():   # a packing's bridges across gaps run on the gap law
+            log("pendular: compiling the numba kernels once for this install (the gap-law kernels, if the "
+                "packing has bridges across gaps; later runs load them from numba's cache)...")
 
 
 def run_config(cfg, *, restart=None, log: Log = _quiet, write: bool = True,

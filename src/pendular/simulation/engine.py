@@ -602,6 +602,8 @@ class Simulation:
                             scheme.step(st, t_stop)
                             if first is None:   # compiles (or loads from the numba cache) the kernels
                                 first = (time.perf_counter() - w0, self._net.n_bridges * (st.n_rhs - n_rhs0))
+                                if bar is not None:   # the bar's rate leaves the compilation out, as the stats do
+                                    bar.unpause()
                             if self._gaps is not None:
                                 self._sync_gaps(pb, st)
                             good = (None if not self._willett else self._willett_events(st) if rk is None
