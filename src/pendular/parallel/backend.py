@@ -63,7 +63,11 @@ class MPIBackend:
 
     name = "mpi"
 
-    def __init__(self, local, comm, plan, *, fused: bool = True, MPI=None):
+    #: the protocol operations timed with ``profile=True`` (``stats["op_s"][name]``, ``stats["op_n"][name]``)
+    PROFILED = ("trial_pressures", "commit", "bead_sums", "rhs", "stage", "stage_trial", "stiffness",
+                "rkc_error_sq", "total", "project_sliding")
+
+    def __init__(self, local, comm, plan, *, fused: bool = True, MPI=None, profile: bool = False):
         if MPI is None:     # tests pass a stand-in module for a one-rank communicator
             from mpi4py import MPI
 
@@ -99,6 +103,27 @@ class MPIBackend:
         self._fresh = 0           # address of the array whose ghosts were filled by the last trial
         self.stats = {"halo_exchanges": 0, "halo_bytes_sent": 0, "halo_s": 0.0, "reductions": 0,
                       "reduce_s": 0.0, "local_units_inexact": 0}
+        if profile:     # wall time of every protocol call (its halo and reductions included)
+            for name in self.PROFILED:
+                self.stats[f"{name}_s"] = 0.0
+                self.stats[f"{name}_n"] = 0
+                setattr(self, name, self._timed(name, getattr(self, name)))
+
+    def _timed(self, name, fn):
+        key_s, key_n = f"{name}_s", f"{name}_n"
+        stats = self
+
+        def timed(*args, **kw):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                st = stats.stats
+                st[key_s] = st.get(key_s, 0.0) + time.perf_counter() - t
+                st[key_n] = st.get(key_n, 0) + 1
+
+        timed.__doc__ = fn.__doc__
+        return timed
 
     # --- helpers --------------------------------------------------------------------------------
     def _fail(self, bad, code, P=None):

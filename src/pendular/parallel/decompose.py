@@ -51,14 +51,18 @@ def chunk_bounds(n: int) -> np.ndarray:
     return np.minimum(np.arange(nch + 1, dtype=np.int64) * size, n)
 
 
-def split_chunks(bounds: np.ndarray, nranks: int, weights=None) -> np.ndarray:
+def split_chunks(bounds: np.ndarray, nranks: int, weights=None, root_share: float | None = None) -> np.ndarray:
     """Chunk cuts (nranks + 1,): rank r owns chunks cuts[r]:cuts[r+1], at least one each.
 
     ``weights`` (n,) per bridge (default 1): the cuts balance their sums (nearest chunk
-    boundary to each r/nranks quantile, kept strictly increasing).
+    boundary to each quantile, kept strictly increasing). ``root_share``: rank 0's fraction
+    of the total weight (the other ranks share the rest equally); default 1 / nranks. Rank 0
+    records the output times (``launch.Ranks.record``), so it is given fewer bridges.
     """
     nch = bounds.shape[0] - 1
     nranks = int(check_range("nranks", nranks, 1, nch))
+    f0 = 1.0 / nranks if root_share is None or nranks == 1 else float(
+        check_range("root_share", root_share, 0.0, 1.0, lo_open=True, hi_open=True))
     if weights is None:
         w = np.diff(bounds).astype(np.float64)
     else:
@@ -68,7 +72,8 @@ def split_chunks(bounds: np.ndarray, nranks: int, weights=None) -> np.ndarray:
     cuts = np.zeros(nranks + 1, np.int64)
     cuts[-1] = nch
     for r in range(1, nranks):
-        c = int(np.argmin(np.abs(cum - cum[-1] * r / nranks)))
+        q = f0 + (1.0 - f0) * (r - 1) / (nranks - 1)      # cumulative share of ranks 0..r-1
+        c = int(np.argmin(np.abs(cum - cum[-1] * q)))
         cuts[r] = min(max(c, cuts[r - 1] + 1), nch - (nranks - r))
     return cuts
 
@@ -278,18 +283,19 @@ def _link(plans, cuts, bounds):
 
 
 def make_plans(net, nranks: int, *, ghosts: bool = True, weights=None,
-               pad_pow2: bool = False) -> list[Plan]:
+               pad_pow2: bool = False, root_share: float | None = None) -> list[Plan]:
     """Plans of every rank (the set-up is replicated: each rank can build all of them).
 
     ghosts=False for the mean field (no bead sums: no ghosts, no halo). pad_pow2: local
     arrays of a power-of-two length (``Plan.n_pad``), for results bit for bit equal to the
-    serial run with today's integrators.
+    serial run with today's integrators. root_share: rank 0's fraction of the bridges
+    (:func:`split_chunks`); any split gives the same results (ranks own whole chunks).
     """
     n = int(net.n_bridges)
     if n < 1:
         raise DomainError("n_bridges = 0 is outside the allowed range [1, inf) for a parallel run")
     bounds = chunk_bounds(n)
-    cuts = split_chunks(bounds, nranks, weights)
+    cuts = split_chunks(bounds, nranks, weights, root_share)
     plans = [_plan_core(net, cuts, bounds, r, ghosts) for r in range(int(nranks))]
     if pad_pow2:
         for p in plans:
@@ -297,10 +303,11 @@ def make_plans(net, nranks: int, *, ghosts: bool = True, weights=None,
     return _link(plans, cuts, bounds) if ghosts else plans
 
 
-def make_plan(net, nranks: int, rank: int, *, ghosts: bool = True, pad_pow2: bool = False) -> Plan:
+def make_plan(net, nranks: int, rank: int, *, ghosts: bool = True, pad_pow2: bool = False,
+              root_share: float | None = None) -> Plan:
     """This rank's plan (its send lists need the other ranks' ghost sets: all are built)."""
     check_range("rank", rank, 0, nranks - 1)
-    return make_plans(net, nranks, ghosts=ghosts, pad_pow2=pad_pow2)[int(rank)]
+    return make_plans(net, nranks, ghosts=ghosts, pad_pow2=pad_pow2, root_share=root_share)[int(rank)]
 
 
 # --- recursive coordinate bisection of bead packings ------------------------------------------

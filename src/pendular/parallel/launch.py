@@ -8,20 +8,65 @@ never imports mpi4py, and never initialises MPI).
 :class:`Ranks` is what ``runs.run_config`` hands to a :class:`pendular.Simulation`
 (``sim.ranks``) under MPI: every rank has built the same global simulation (network,
 volumes, recorder); the engine then integrates the rank's local bridges (owned + ghosts,
-``decompose``) through :class:`~pendular.parallel.backend.MPIBackend` and, at every output
-time, gathers the owned slices into the global state on every rank, so every rank records
-exactly the serial observables (rank 0 writes them).
+``decompose``) through :class:`~pendular.parallel.backend.MPIBackend`.
+
+Output times (:meth:`Ranks.record`): the owned slices are gathered on rank 0 only
+(``Gatherv``), and only rank 0 records them (the serial ``Simulation._record`` on the
+global state, so the observables are the serial ones bit for bit); the other ranks only
+count the output time. Recording is serial work (about 10 % of a serial set-up B run at
+60 output times), so rank 0 owns fewer bridges (``root_share``, :func:`default_root_share`).
+At the end of a run (:meth:`Ranks.finish`) the final state is gathered on every rank and
+rank 0's recorder is broadcast once, so ``sim.state``, ``sim.recorder`` and the Results
+are the same on every rank (a later ``run`` continues from them; rank 0 writes files).
+
+Profiling: with ``PENDULAR_MPI_PROFILE=path`` every rank times its backend operations, halo
+exchanges, reductions, gathers and recording, and rank 0 writes all ranks' figures to
+``path`` (JSON) at the end of the run (``docs/mpi.md``).
 """
 
 from __future__ import annotations
 
+import json
 import os
+import time
 
 import numpy as np
 
-from pendular.errors import ConfigError
+from pendular.errors import ConfigError, check_range
 
-__all__ = ["LAUNCHER_SIZE_VARS", "launcher_size", "launcher_rank", "world", "Ranks"]
+__all__ = ["LAUNCHER_SIZE_VARS", "launcher_size", "launcher_rank", "world", "Ranks", "default_root_share",
+           "RECORD_WEIGHT", "PROFILE_ENV", "ROOT_SHARE_ENV"]
+
+#: Rank 0's recording time per output time relative to the serial stepping time of one
+#: output interval (set-up B, L = 60, t_end = 0.01, 60 output times, one thread: 5.7 s of
+#: recording in a 54.6 s serial loop, session 7; docs/mpi.md). The root's share of the
+#: bridges is chosen so that stepping plus recording on rank 0 takes the others' stepping time.
+RECORD_WEIGHT = 0.1
+#: environment variable: a file for the per-rank profile (JSON, written by rank 0)
+PROFILE_ENV = "PENDULAR_MPI_PROFILE"
+#: environment variable: rank 0's fraction of the bridges, in (0, 1) (overrides the default)
+ROOT_SHARE_ENV = "PENDULAR_MPI_ROOT_SHARE"
+
+
+def default_root_share(nranks: int, record_weight: float = RECORD_WEIGHT) -> float:
+    """Rank 0's fraction of the bridges when it alone records: (1 - (P - 1) w) / P, at least 1 / (2P).
+
+    With P ranks, c the stepping time per bridge and output interval and R = w c N rank 0's
+    recording per output time, rank 0 (n_0 bridges) and the others (n bridges each) finish
+    an interval together when c n_0 + R = c n, n_0 + (P - 1) n = N. ``PENDULAR_MPI_ROOT_SHARE``
+    overrides it (any value in (0, 1): the results do not depend on it, only the balance).
+    """
+    env = os.environ.get(ROOT_SHARE_ENV, "").strip()
+    if env:
+        try:
+            v = float(env)
+        except ValueError:
+            raise ConfigError(f"{ROOT_SHARE_ENV} = {env!r} is not a number in (0, 1)") from None
+        return check_range(ROOT_SHARE_ENV, v, 0.0, 1.0, lo_open=True, hi_open=True)
+    P = int(nranks)
+    if P <= 1:
+        return 1.0
+    return max((1.0 - (P - 1) * float(record_weight)) / P, 0.5 / P)
 
 #: Environment variables a launcher sets with the world size (MPICH / Intel MPI hydra,
 #: OpenMPI, PMIx launchers such as srun --mpi=pmix, MPICH's MPI_LOCALNRANKS as a last resort).
@@ -74,7 +119,7 @@ class Ranks:
     or "meanfield" (no ghosts, no halo); MPI: the mpi4py module (default) or a stand-in.
     """
 
-    def __init__(self, comm, net, model: str, *, MPI=None):
+    def __init__(self, comm, net, model: str, *, MPI=None, root_share: float | None = None):
         if MPI is None:     # tests pass a stand-in module for a one-rank communicator
             from mpi4py import MPI
         self.MPI = MPI
@@ -83,6 +128,14 @@ class Ranks:
         self.model = model
         self.backend = None
         self.n_ruptured_across = 0
+        # the same on every rank (rank 0's value: an environment may differ between hosts)
+        share = default_root_share(self.size) if root_share is None else float(root_share)
+        self.root_share = float(comm.bcast(share, root=0))
+        self.profile_path = os.environ.get(PROFILE_ENV, "").strip() or None
+        #: wall-clock seconds and counts of this rank's part of the run (the backend's too, summed
+        #: over the backends of a run with ruptures): what ``PENDULAR_MPI_PROFILE`` writes
+        self.prof = {"gather_s": 0.0, "record_s": 0.0, "n_record": 0, "finish_s": 0.0}
+        self._backend_stats: dict = {}
         self.decompose(net)
 
     def decompose(self, net) -> None:
@@ -91,7 +144,8 @@ class Ranks:
         from pendular.parallel.decompose import LocalNetwork, make_plan
 
         self.n_global = int(net.n_bridges)
-        self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"))
+        self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"),
+                              root_share=self.root_share)
         self.net = LocalNetwork(self.plan, net)
         self.counts = [int(c) for c in self.comm.allgather(self.plan.n_own)]
         self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]
@@ -106,7 +160,9 @@ class Ranks:
         from pendular.parallel.backend import MPIBackend
         from pendular.transport import TransportProblem
 
-        self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI)
+        self._bank_backend_stats()
+        self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI,
+                                  profile=self.profile_path is not None)
         return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol)
 
     def scatter(self, st):
@@ -122,6 +178,86 @@ class Ranks:
         """Gather the owned slices of ``local`` into the global state ``into`` on every rank
         (Allgatherv in global order) and copy the scalars; returns ``into``."""
         return _gather(self, local, into)
+
+    def gather_root(self, local, into):
+        """Gather the owned slices of ``local`` into ``into`` on rank 0 only (Gatherv in global
+        order); every rank copies the scalars. Elsewhere the arrays of ``into`` are left as
+        they were (stale). Returns ``into``."""
+        return _gather(self, local, into, root_only=True)
+
+    # --- output times: rank 0 records, the others count -------------------------------------------
+    def record(self, sim, local, observers=()) -> None:
+        """Record the output time of the local state ``local`` (the engine's ``_record`` on ranks).
+
+        Rank 0 gathers the owned slices into ``sim.state`` (Gatherv) and records it with the
+        serial ``sim._record``; the other ranks append the output time to their recorder's
+        ``t`` only (``Recorder.n_recorded``, what the engine's loop counts; the rows come from
+        rank 0 in :meth:`finish`). With ``observers`` the state is gathered on every rank and
+        every rank calls them (an observer may be collective).
+        """
+        t0 = time.perf_counter()
+        if observers:
+            self.gather(local, sim.state)
+        else:
+            self.gather_root(local, sim.state)
+        t1 = time.perf_counter()
+        if self.root:
+            sim._record(sim.state, observers)
+        else:
+            sim.recorder.t.append(float(local.t))
+            for f in observers:
+                f(sim.state.t, sim.state)
+        self.prof["gather_s"] += t1 - t0
+        self.prof["record_s"] += time.perf_counter() - t1
+        self.prof["n_record"] += 1
+
+    def finish(self, sim, local):
+        """End of a run on ranks (also after an IntegrationError, which every rank raises alike):
+        the final state gathered into ``sim.state`` on every rank, and rank 0's recorder
+        broadcast to the others (one Allgatherv and one broadcast per run). Returns ``sim.state``.
+
+        Then every rank holds the serial run's state and recorder, so its Results, its
+        checkpoint payload and a later ``run`` are the serial ones (only rank 0 writes files).
+        With ``PENDULAR_MPI_PROFILE`` set, rank 0 writes every rank's profile there.
+        """
+        t0 = time.perf_counter()
+        self.gather(local, sim.state)
+        rec = self.comm.bcast(sim.recorder if self.root else None, root=0)
+        if not self.root:
+            sim.recorder = rec
+        self.prof["finish_s"] += time.perf_counter() - t0
+        if self.profile_path is not None:
+            self.write_profile(local)
+        return sim.state
+
+    def _bank_backend_stats(self) -> None:
+        """Add the current backend's counters to the run's (before a new backend replaces it)."""
+        if self.backend is None:
+            return
+        for k, v in self.backend.stats.items():
+            self._backend_stats[k] = self._backend_stats.get(k, 0) + v
+        self.backend.stats = {k: type(v)() for k, v in self.backend.stats.items()}
+
+    def profile(self, local=None) -> dict:
+        """This rank's profile so far: the backend's counters (summed over the run's backends),
+        the gathers and recording, the owned and ghost bridge counts."""
+        self._bank_backend_stats()
+        out = {"rank": self.rank, "n_own": int(self.plan.n_own), "n_ghost": int(self.plan.n_ghost),
+               "halo_doubles": self.plan.halo_doubles(), "root_share": self.root_share}
+        out.update(self._backend_stats)
+        out.update(self.prof)
+        if local is not None:
+            out.update({"n_steps": int(local.n_steps), "n_rhs": int(local.n_rhs)})
+        return out
+
+    def write_profile(self, local=None) -> None:
+        """Gather every rank's :meth:`profile` on rank 0 and write it (JSON list) to the profile path."""
+        allp = self.comm.gather(self.profile(local), root=0)
+        if self.root:
+            from pendular.io.atomic import atomic_write
+
+            text = json.dumps(allp, indent=1, default=float)
+            atomic_write(self.profile_path, lambda f: f.write(text.encode()))
 
     def global_index(self, index) -> int:
         """The global index of the bridge an IntegrationError names (its local index here; on a
@@ -234,18 +370,25 @@ def _own_into(rk: Ranks, local, into):
     return into
 
 
-def _gather(rk: Ranks, local, into):
+def _gather(rk: Ranks, local, into, root_only: bool = False):
     o = rk.plan.own
     types = {"mode": rk.MPI.SIGNED_CHAR}
+    recv = not root_only or rk.root
     for k in ("V", "beta", "theta", "mode", "P"):
-        src = np.ascontiguousarray(getattr(local, k)[o])
+        src = np.ascontiguousarray(getattr(local, k)[o])     # a slice of a 1-d array: no copy
         assert src.dtype == (np.int8 if k == "mode" else np.float64), (k, src.dtype)
-        dst = getattr(into, k)
-        if not dst.flags.c_contiguous or not dst.flags.writeable:
-            dst = np.array(dst)
-            setattr(into, k, dst)
         typ = types.get(k, rk.MPI.DOUBLE)
-        rk.comm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
+        if recv:
+            dst = getattr(into, k)
+            if not dst.flags.c_contiguous or not dst.flags.writeable:
+                dst = np.array(dst)
+                setattr(into, k, dst)
+        if not root_only:
+            rk.comm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
+        elif recv:
+            rk.comm.Gatherv([src, typ], [dst, rk.counts, rk.displs, typ], root=0)
+        else:
+            rk.comm.Gatherv([src, typ], None, root=0)
     for k in _SCALARS:
         setattr(into, k, getattr(local, k))
     into.extra = dict(local.extra)

@@ -126,6 +126,45 @@ def test_padding_is_a_power_of_two():
         assert p.n_array >= p.n_local and p.n_array & (p.n_array - 1) == 0 and p.n_array < 2 * p.n_local
 
 
+@pytest.mark.parametrize("nranks, share", [(2, 0.45), (2, 0.3), (3, 0.25), (4, 0.2)])
+def test_root_share_gives_rank_zero_that_fraction_to_a_chunk(nranks, share):
+    n = 3 * 20 ** 3
+    b = dc.chunk_bounds(n)
+    cuts = dc.split_chunks(b, nranks, root_share=share)
+    own = np.diff(b[cuts])
+    assert own.sum() == n and np.all(own > 0)
+    chunk = b[1] - b[0]
+    assert abs(own[0] - share * n) <= chunk / 2 + 1                      # nearest chunk boundary
+    rest = (1 - share) * n / (nranks - 1)
+    assert np.all(np.abs(own[1:] - rest) <= chunk + 1)
+    # the default (None) and 1 / nranks are the equal split of before
+    assert np.array_equal(dc.split_chunks(b, nranks), dc.split_chunks(b, nranks, root_share=1 / nranks))
+
+
+def test_root_share_outside_zero_one_is_one_line():
+    with pytest.raises(DomainError, match=r"root_share = 1.5 is outside the allowed range \(0, 1\)"):
+        dc.split_chunks(dc.chunk_bounds(1000), 2, root_share=1.5)
+
+
+def test_default_root_share_balances_recording(monkeypatch):
+    from pendular.errors import ConfigError
+    from pendular.parallel import launch
+
+    monkeypatch.delenv(launch.ROOT_SHARE_ENV, raising=False)
+    w = launch.RECORD_WEIGHT
+    for P in (2, 3, 8):
+        f0 = launch.default_root_share(P)
+        n = (1 - f0) / (P - 1)                      # every other rank's share
+        assert math.isclose(f0 + w, n) or f0 == 0.5 / P      # stepping + recording = the others' stepping
+    assert launch.default_root_share(1) == 1.0
+    assert launch.default_root_share(64) == 0.5 / 64          # never below half a share
+    monkeypatch.setenv(launch.ROOT_SHARE_ENV, "0.4")
+    assert launch.default_root_share(2) == 0.4
+    monkeypatch.setenv(launch.ROOT_SHARE_ENV, "half")
+    with pytest.raises(ConfigError, match="PENDULAR_MPI_ROOT_SHARE = 'half' is not a number"):
+        launch.default_root_share(2)
+
+
 def test_bad_rank_counts_name_the_range():
     with pytest.raises(DomainError, match=r"nranks = 65 is outside the allowed range \[1, 64\]"):
         dc.make_plans(pendular.cubic_lattice(5), 65)

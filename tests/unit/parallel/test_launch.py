@@ -18,6 +18,19 @@ from pendular.parallel import launch
 from test_backend_one_rank import _MPI, _Comm
 
 MPI1 = types.SimpleNamespace(**vars(_MPI), SIGNED_CHAR="schar")
+
+
+class _Comm(_Comm):
+    """The stand-in of test_backend_one_rank plus the calls Ranks makes (one rank: identities)."""
+
+    def bcast(self, x, root=0):
+        return x
+
+    def gather(self, x, root=0):
+        return [x]
+
+    def Gatherv(self, send, recv, root=0):
+        recv[0][...] = send[0]
 _VARS = launch.LAUNCHER_SIZE_VARS + launch._RANK_VARS
 
 
@@ -69,17 +82,12 @@ def test_the_engine_on_one_stand_in_rank_records_the_serial_run(integrator, mode
         np.testing.assert_array_equal(one.dataset[v].values, ser.dataset[v].values, err_msg=v)
 
 
-class _Comm1(_Comm):
-    def bcast(self, x, root=0):
-        return x
-
-
 def test_a_checkpoint_on_a_stand_in_rank_is_the_serial_one(tmp_path):
     from pendular.io.checkpoint import load_checkpoint
 
     _sim("network", "rkc").run(1e-4, checkpoint=tmp_path / "s.npz", checkpoint_every=0.0, progress=False)
     sim = _sim("network", "rkc")
-    sim.ranks = launch.Ranks(_Comm1(), sim._net, "network", MPI=MPI1)
+    sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
     sim.run(1e-4, checkpoint=tmp_path / "m.npz", checkpoint_every=0.0, progress=False)   # every step
     s, m = (load_checkpoint(tmp_path / f).data for f in ("s.npz", "m.npz"))
     for k in ("V", "beta", "theta", "mode", "P", "n_rhs", "rho", "h"):
