@@ -134,7 +134,7 @@ class Ranks:
         self.profile_path = os.environ.get(PROFILE_ENV, "").strip() or None
         #: wall-clock seconds and counts of this rank's part of the run (the backend's too, summed
         #: over the backends of a run with ruptures): what ``PENDULAR_MPI_PROFILE`` writes
-        self.prof = {"gather_s": 0.0, "record_s": 0.0, "n_record": 0, "finish_s": 0.0}
+        self.prof = {"gather_s": 0.0, "record_s": 0.0, "n_record": 0, "n_recorded_here": 0, "finish_s": 0.0}
         self._backend_stats: dict = {}
         self.decompose(net)
 
@@ -203,6 +203,7 @@ class Ranks:
         t1 = time.perf_counter()
         if self.root:
             sim._record(sim.state, observers)
+            self.prof["n_recorded_here"] += 1
         else:
             sim.recorder.t.append(float(local.t))
             for f in observers:
