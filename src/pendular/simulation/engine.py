@@ -571,7 +571,7 @@ class Simulation:
             if self._gaps is not None:
                 self._sync_gaps(pb, st)
         if rec.n_recorded == 0:
-            self._record(st if rk is None or pb is None else rk.gather(st, self.state), observers)
+            self._record(st, observers) if rk is None or pb is None else rk.record(self, st, observers)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -649,7 +649,7 @@ class Simulation:
                         if due:
                             save(self.payload())
                             last_ck = now
-                self._record(st if rk is None or pb is None else rk.gather(st, self.state), observers)
+                self._record(st, observers) if rk is None or pb is None else rk.record(self, st, observers)
                 if bar is not None:
                     now = time.perf_counter()
                     wall = now - w0
@@ -663,7 +663,7 @@ class Simulation:
         except IntegrationError as exc:
             if rk is not None and pb is not None:   # every rank raises the same error (global decisions): gather is safe
                 exc.index = rk.global_index(exc.index)
-                st = rk.gather(st, self.state)
+                st = rk.finish(self, st)
             exc.state = st
             if checkpoint is not None or checkpoint_cb is not None:
                 save(self.payload())
@@ -672,6 +672,8 @@ class Simulation:
             numba.set_num_threads(threads_before)
             if bar is not None:
                 bar.close()
+        if rk is not None and pb is not None:   # MPI: the final state and rank 0's recorder on every rank
+            rk.finish(self, st)
         wall = time.perf_counter() - w0
         self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
         self._settle_gaps()
