@@ -157,7 +157,7 @@ class CoupledFlow:
         from pendular.network.core import make_network
         from pendular.simulation.engine import Simulation
         from pendular.simulation.events import FOLD_RATIO, rupture_gaps
-        from pendular.simulation.trajectory import _trial_many
+        from pendular.simulation.trajectory import trial_many
         from pendular.transport import TransportState
 
         self.n_segments += 1
@@ -191,8 +191,8 @@ class CoupledFlow:
         held = V > math.exp(self.table.x_max) * xi ** 3
         fresh = np.flatnonzero(~has & ~held)
         old = np.flatnonzero(has & ~held)
-        bad = _trial_many(self.table, V, S, xi, beta, theta, mode, P, fresh, th_a, th_a, a, b)
-        bad += _trial_many(self.table, V, S, xi, beta, theta, mode, P, old, th_r, th_a, a, b)
+        bad = trial_many(self.table, V, S, xi, beta, theta, mode, P, fresh, th_a, th_a, a, b)
+        bad += trial_many(self.table, V, S, xi, beta, theta, mode, P, old, th_r, th_a, a, b)
         held[np.asarray(bad, dtype=np.int64)] = True
         gap = np.flatnonzero(~held & (S > 0))
         if gap.size:

@@ -42,7 +42,7 @@ import numpy as np
 from pendular.errors import ConfigError, DomainError, check_range
 from pendular.simulation.inputs import ExponentialVolumes, Hysteresis
 
-__all__ = ["TrajectoryRun", "TrajectoryResults", "FRAME_SERIES", "V_NEW"]
+__all__ = ["TrajectoryRun", "TrajectoryResults", "FRAME_SERIES", "V_NEW", "trial_many"]
 
 #: Default formation volume scale [R0^3] (a new bridge holds at least V_NEW xi^3; PrepareConfig's v_new).
 V_NEW = 1e-3
@@ -461,7 +461,7 @@ def _form_bridges(na, nb, xi_new, a, b, V, film, v_new: float, n_beads: int):
     return V_new, V_new > 0.0, np.flatnonzero(V != before), liquid.film
 
 
-def _trial_many(tab, V, S, xi, beta, theta, mode, P, idx, th_r, th_a, a, b) -> list[int]:
+def trial_many(tab, V, S, xi, beta, theta, mode, P, idx, th_r, th_a, a, b) -> list[int]:
     """Return-map bridges ``idx`` at (V, S) from their (beta, theta), in place; the ones outside the table.
 
     One general-law kernel call over the list (``numba_kernels.commit``, the return mapping of
@@ -513,10 +513,10 @@ def _settle(tab, params, criterion: str, a, b, S, xi, V, beta, theta, mode, P, f
         if new.size:        # new bridges: sliding at theta_a, the return mapping from beta = 0
             beta[new] = 0.0
             theta[new] = th_a
-            bad += _trial_many(tab, V, S, xi, beta, theta, mode, P, new, th_a, th_a, a, b)
+            bad += trial_many(tab, V, S, xi, beta, theta, mode, P, new, th_a, th_a, a, b)
             fresh[new] = False
         old = todo[~np.isin(todo, new)] if new.size else todo
-        bad += _trial_many(tab, V, S, xi, beta, theta, mode, P, old, th_r, th_a, a, b)
+        bad += trial_many(tab, V, S, xi, beta, theta, mode, P, old, th_r, th_a, a, b)
         gap = todo[S[todo] > 0]
         if gap.size:
             s_star = rupture_gaps(tab, V[gap], xi[gap], theta[gap], criterion)
