@@ -22,11 +22,30 @@ from __future__ import annotations
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from pendular._jit import jit
-from pendular.bridge import profile as _pr
-from pendular.bridge import solver
-from pendular.bridge.solver import BridgeSolution
 from pendular.errors import check_range
+
+if TYPE_CHECKING:
+    from pendular.bridge.solver import BridgeSolution
+
+# The exact solver (pendular.bridge.profile / solver) is imported by the functions that solve,
+# not here: the hysteresis kernels import this module for unit_spheres_nb, and importing the
+# solver loads (or, on a cold cache, compiles) its entry points, which a NumPy-backend run or
+# a run on the fast laws alone never needs.
+
+
+def _solver():
+    from pendular.bridge import solver
+
+    return solver
+
+
+def _tol(tol: float | None) -> float:
+    from pendular.bridge import profile
+
+    return profile.TOL if tol is None else tol
 
 __all__ = [
     "derjaguin_xi", "scale_solution", "solve_sliding_scaled", "solve_pinned_scaled",
@@ -86,30 +105,32 @@ def _xi(xi: float) -> float:
 def scale_solution(sol0: BridgeSolution, xi: float) -> BridgeSolution:
     """Map a unit-sphere solution to spheres of radius xi [R0]: V xi^3, S xi, P / xi, r xi, force xi."""
     xi = _xi(xi)
+    from pendular.bridge.solver import BridgeSolution
+
     return BridgeSolution(V=sol0.V * xi ** 3, S=sol0.S * xi, P=sol0.P / xi, beta=sol0.beta,
                           theta=sol0.theta, r_neck=sol0.r_neck * xi, force=sol0.force * xi,
                           mode=sol0.mode)
 
 
-def solve_sliding_scaled(V: float, S: float, theta: float, xi: float, *, tol: float = _pr.TOL) -> BridgeSolution:
+def solve_sliding_scaled(V: float, S: float, theta: float, xi: float, *, tol: float | None = None) -> BridgeSolution:
     """Sliding bridge of volume V [R0^3] at gap S [R0] between beads with Derjaguin factor xi."""
     xi = _xi(xi)
-    return scale_solution(solver.solve_sliding(V / xi ** 3, S / xi, theta, tol=tol), xi)
+    return scale_solution(_solver().solve_sliding(V / xi ** 3, S / xi, theta, tol=_tol(tol)), xi)
 
 
-def solve_pinned_scaled(V: float, S: float, beta: float, xi: float, *, tol: float = _pr.TOL) -> BridgeSolution:
+def solve_pinned_scaled(V: float, S: float, beta: float, xi: float, *, tol: float | None = None) -> BridgeSolution:
     """Pinned bridge of volume V [R0^3] at gap S [R0] and filling angle beta, Derjaguin factor xi."""
     xi = _xi(xi)
-    return scale_solution(solver.solve_pinned(V / xi ** 3, S / xi, beta, tol=tol), xi)
+    return scale_solution(_solver().solve_pinned(V / xi ** 3, S / xi, beta, tol=_tol(tol)), xi)
 
 
-def rupture_gap_exact_scaled(V: float, theta: float, xi: float, *, tol: float = _pr.TOL) -> float:
+def rupture_gap_exact_scaled(V: float, theta: float, xi: float, *, tol: float | None = None) -> float:
     """S* = xi S0*(V / xi^3, theta) [R0] with the exact unit-sphere rupture gap S0*."""
     xi = _xi(xi)
-    return xi * solver.rupture_gap_exact(V / xi ** 3, theta, tol=tol)
+    return xi * _solver().rupture_gap_exact(V / xi ** 3, theta, tol=_tol(tol))
 
 
 def rupture_gap_willett_scaled(V: float, theta: float, xi: float) -> float:
     """S* = xi S0*(V / xi^3, theta) [R0] with Willett's S0* = (1 + theta/2) V^(1/3)."""
     xi = _xi(xi)
-    return xi * solver.rupture_gap_willett(V / xi ** 3, theta)
+    return xi * _solver().rupture_gap_willett(V / xi ** 3, theta)

@@ -399,14 +399,15 @@ def rkc1_coefficients(s: int, eps: float = 0.05):
     return w1 / w0, mu, nu, mut, np.zeros(s + 1), (1.0 + w0) / w1
 
 
-def rkc_abscissae(s: int) -> np.ndarray:
-    """Stage times c_j (j = 0..s, in units of the step) of :func:`rkc_coefficients` (s).
+def rkc_abscissae(s: int, order: int = 2) -> np.ndarray:
+    """Stage times c_j (j = 0..s, in units of the step) of :func:`rkc_coefficients` (s), or of
+    :func:`rkc1_coefficients` (s) with ``order`` = 1.
 
     Y_j approximates the solution at t + c_j h: c_0 = 0, c_1 = mut1 and c_j = mu_j c_{j-1} +
     nu_j c_{j-2} + mut_j + gt_j (the stage recursion applied to dy/dt = 1); c_s = 1 up to
-    round-off and is set to 1 exactly (the commit's time).
+    round-off (both schemes are consistent) and is set to 1 exactly (the commit's time).
     """
-    mut1, mu, nu, mut, gt, _ = rkc_coefficients(s)
+    mut1, mu, nu, mut, gt, _ = rkc_coefficients(s) if order == 2 else rkc1_coefficients(s)
     c = np.zeros(s + 1)
     c[1] = mut1
     for j in range(2, s + 1):
@@ -532,23 +533,23 @@ class RKC2:
             s -= 1
         return s
 
-    def _abscissae(self, s):
-        c = self._absc.get(s)
+    def _abscissae(self, s, order=2):
+        c = self._absc.get((s, order))
         if c is None:
             if len(self._absc) > 256:
                 self._absc.clear()
-            c = self._absc[s] = rkc_abscissae(s)
+            c = self._absc[(s, order)] = rkc_abscissae(s, order)
         return c
 
     def _attempt(self, st, h, s, t_new, order=2):
-        """One RKC step (RKC2, or RKC1 with ``order`` = 1: static gaps only) of size h with s stages,
+        """One RKC step (RKC2, or RKC1 with ``order`` = 1) of size h with s stages,
         ending at t_new (= t + h, or t_stop when within round-off of it); returns (err or None on
         failure, bad, code)."""
         pb = self.pb
         be = pb.backend
         mut1, mu, nu, mut, gt, _ = self._coefficients(s, order)
         moving = pb.gaps is not None
-        c = self._abscissae(s) if moving else None
+        c = self._abscissae(s, order) if moving else None
         Dprev, Dcur = self.Da, self.Db
         Dcur.fill(0.0)                    # D_0 = 0
         np.multiply(self.F0, mut1 * h, out=Dprev)  # D_1
@@ -629,7 +630,7 @@ class RKC2:
         by_stop = h < h_prop and h != self._filled   # shortened only to land on t_stop
         last_bad, last_code, last_err = -1, 0, math.nan   # why the last attempt was rejected (diagnostics)
         order = 2
-        if (by_stop and self.ORDER1_STAGES and pb.gaps is None
+        if (by_stop and self.ORDER1_STAGES
                 and _stages(h, rho) >= self.ORDER1_STAGES and self._stages1(h, rho) <= p.s_max):
             order = 1     # a step shortened to land on t_stop has error to spare (see the class doc)
         while True:
