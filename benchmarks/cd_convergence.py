@@ -37,23 +37,16 @@ import numpy as np
 
 from pendular.io.atomic import write_bytes_atomic
 from pendular.io.beds import PreparedBed
-from pendular.particles.deposit import random_deposit, random_radii
-from pendular.particles.dynamics import Beads, Box, CDParams, CDSystem, gaps_min_image, step
+from pendular.particles.dynamics import Beads, CDParams, CDSystem, gaps_min_image, step
 from pendular.particles.liquid import Liquid
-from pendular.particles.prepare import PrepareConfig, _touching, bed_statistics, settle
+from pendular.particles.prepare import PrepareConfig, _touching, bed_statistics, deposit_system, settle
 
 
 def pour(cfg: PrepareConfig, p: CDParams):
     """Deposit and pour as ``prepare`` does; returns (system, last StepInfo, poured stats, seconds)."""
     t0 = time.process_time()
-    rng = np.random.default_rng(cfg.seed)
-    r = random_radii(cfg.n_beads, cfg.r_pol, rng)
-    v_beads = float((4.0 / 3.0 * math.pi * r ** 3).sum())
-    lxy = cfg.box_xy if cfg.box_xy > 0 else max(8.0, (v_beads / 0.6) ** (1.0 / 3.0))
-    box = Box(lxy, lxy)
-    x = random_deposit(r, box.lx, box.ly, rng, solid_fraction=0.2)
-    sys = CDSystem(Beads.at_rest(x, r), box, cfg.wall, wall_on=False)
-    t_pour = 2.0 * math.sqrt(2.0 * float(x[:, 2].max())) + cfg.max_settle_s / cfg.t_g_s
+    sys, _ = deposit_system(cfg)
+    t_pour = 2.0 * math.sqrt(2.0 * float(sys.beads.x[:, 2].max())) + cfg.max_settle_s / cfg.t_g_s
     info, _ = settle(sys, p, cfg.settle_ke, t_pour)
     return sys, info, bed_statistics(sys, info), time.process_time() - t0
 

@@ -251,16 +251,24 @@ def _liquid_step(liq: Liquid, flow: CoupledFlow | None, sys: CDSystem, info: Ste
         flow.tick(liq, sys.beads.x, sys.beads.r)
 
 
-def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
-    """Deposit, pour, shake for cfg.cycles wall periods, settle; return the bed and its bridges."""
-    t0 = time.perf_counter()
+def deposit_system(cfg: PrepareConfig) -> tuple[CDSystem, float]:
+    """The loose random deposit of ``cfg`` (seeded radii and centres) as a CD system at rest with the wall
+    off, and the beads' total volume [R0^3]; the start of :func:`prepare` and of its benchmarks."""
     rng = np.random.default_rng(cfg.seed)
     r = random_radii(cfg.n_beads, cfg.r_pol, rng)
     v_beads = float((4.0 / 3.0 * math.pi * r ** 3).sum())
     lxy = cfg.box_xy if cfg.box_xy > 0 else max(8.0, (v_beads / 0.6) ** (1.0 / 3.0))
     box = Box(lxy, lxy)
     x = random_deposit(r, box.lx, box.ly, rng, solid_fraction=0.2)
-    sys = CDSystem(Beads.at_rest(x, r), box, cfg.wall, wall_on=False)
+    return CDSystem(Beads.at_rest(x, r), box, cfg.wall, wall_on=False), v_beads
+
+
+def prepare(cfg: PrepareConfig, *, progress: bool = False) -> PreparedBed:
+    """Deposit, pour, shake for cfg.cycles wall periods, settle; return the bed and its bridges."""
+    t0 = time.perf_counter()
+    sys, v_beads = deposit_system(cfg)
+    r, box = sys.beads.r, sys.box
+    x = sys.beads.x.copy()   # the loose deposit (the beads move from here on)
     p = CDParams(dt=cfg.dt, mu=cfg.mu, tol=cfg.tol, max_iter=cfg.max_iter, ordering=cfg.ordering)
     t_g = cfg.t_g_s
     period = 2 * math.pi / cfg.wall.omega
