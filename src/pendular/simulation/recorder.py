@@ -120,6 +120,57 @@ class Recorder:
         self.V_ref[pos] = r32
         return keep
 
+    def _record_pass(self, st, pos):
+        """(kept labels of the live bridges, number near theta_a, number near theta_r, the
+        initial-volume classes' mean volumes): one numba pass (``_record_kernels.record_pass``)
+        where the live bridges' positions are ascending, else :meth:`_record_pass_np` (the same
+        bits)."""
+        V = np.ascontiguousarray(st.V, dtype=np.float64)
+        if self.kept_mode is None or V.size == 0:
+            return self._record_pass_np(st, pos)
+        if isinstance(pos, slice):
+            p = np.zeros(0, np.int64)
+        else:
+            p = np.ascontiguousarray(pos, dtype=np.int64)
+            if p.size > 1 and not np.all(p[1:] > p[:-1]):
+                return self._record_pass_np(st, pos)
+        from pendular.simulation._record_kernels import record_pass
+
+        nb = self.init_edges.size - 1
+        sums = np.zeros(nb)
+        labels = np.empty(V.size, np.int8)
+        atol, rtol = self.resolution
+        hi, lo = self.theta_classes
+        n_hi, n_lo = record_pass(V, np.ascontiguousarray(st.mode, dtype=np.int8),
+                                 np.ascontiguousarray(st.theta, dtype=np.float64), p, self.kept_mode,
+                                 self.V_ref, self.label, float(atol), float(rtol + _EPS32), float(hi),
+                                 float(lo), labels, sums)
+        cnt = self._class_counts()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            binned = np.where(cnt > 0, sums / np.maximum(cnt, 1), np.nan)
+        return labels, int(n_hi), int(n_lo), binned
+
+    def _class_counts(self) -> np.ndarray:
+        """Members of each initial-volume class (fixed for a run: ruptured bridges stay members)."""
+        c = getattr(self, "_cnt", None)
+        if c is None:
+            c = self._cnt = np.bincount(self.label, minlength=self.init_edges.size - 1)
+        return c
+
+    def _record_pass_np(self, st, pos):
+        """The NumPy twin of :meth:`_record_pass` (and its path for the first record)."""
+        labels = self.kept_labels(st.V, st.mode, pos)
+        hi, lo = self.theta_classes
+        near_a = st.theta > hi
+        near_r = (st.theta < lo) & ~near_a
+        if st.V.size == self.n0:
+            Vfull = st.V
+        else:
+            Vfull = np.zeros(self.n0)
+            Vfull[pos] = st.V
+        binned = ob.binned_mean_volume(Vfull, self.label, self.init_edges.size - 1)[0]
+        return labels, int(near_a.sum()), int(near_r.sum()), binned
+
     @property
     def n_recorded(self) -> int:
         """Output times recorded so far (the next grid index to record)."""
@@ -130,26 +181,19 @@ class Recorder:
         None: every bridge exists)."""
         pos = slice(None) if st.V.size == self.n0 else (ids if self.ids0 is None
                                                          else np.searchsorted(self.ids0, ids))
-        row = ob.summary(st.V, st.P, st.theta, self.kept_labels(st.V, st.mode, pos), None)
+        labels, n_hi, n_lo, binned = self._record_pass(st, pos)
+        row = ob.summary(st.V, st.P, st.theta, labels, None)
         row["volume_drift"] = (row["total_V"] + film_total - self.total0) / self.total0
         row["n_alive"] = float(st.V.size)
         row["film_V"] = float(film_total)
-        hi, lo = self.theta_classes
         n = max(st.V.size, 1)
-        near_a = st.theta > hi
-        near_r = (st.theta < lo) & ~near_a
-        row["fraction_theta_near_a"] = float(near_a.sum()) / n
-        row["fraction_theta_near_r"] = float(near_r.sum()) / n
+        row["fraction_theta_near_a"] = float(n_hi) / n
+        row["fraction_theta_near_r"] = float(n_lo) / n
         row["fraction_theta_mid"] = (1.0 - row["fraction_theta_near_a"] - row["fraction_theta_near_r"]
                                      if st.V.size else 0.0)
         self.t.append(float(st.t))
         self.rows.append(row)
-        if st.V.size == self.n0:
-            Vfull = st.V
-        else:
-            Vfull = np.zeros(self.n0)
-            Vfull[pos] = st.V
-        self.binned.append(ob.binned_mean_volume(Vfull, self.label, self.init_edges.size - 1)[0])
+        self.binned.append(binned)
         while (self.pdf_times.size > len(self.pdf_t)
                and self.pdf_times[len(self.pdf_t)] <= st.t * (1 + 1e-12) + 1e-300):
             self.pdf_t.append(float(st.t))
@@ -169,6 +213,8 @@ class Recorder:
         """Plain data (arrays copied) for a checkpoint."""
         d = {}
         for k, v in self.__dict__.items():
+            if k.startswith("_"):   # caches derived from the data (``_cnt``)
+                continue
             if isinstance(v, np.ndarray):
                 d[k] = v.copy()
             elif isinstance(v, list):
