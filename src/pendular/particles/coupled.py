@@ -79,7 +79,10 @@ class CoupledFlow:
 
     table : the bridge table; params : :class:`pendular.transport.TransportParams` (theta_r,
     theta_a [rad], rtol, atol fixed at the start); dt_step : flow time of one CD step [T0];
-    flow_every : CD steps per segment; n_beads; box : (lx, ly, lz) of the CD box [R0].
+    flow_every : CD steps per segment; n_beads; box : (lx, ly, lz) of the CD box [R0];
+    hold_ratio : a gap bridge at S >= hold_ratio S*(V, theta) sits out the segment (None: the
+    engine's ``FOLD_RATIO``, where such a bridge would rupture with the first one that stops the
+    integrator; 1.0 lets it flow, so that the engine ruptures it then, with that one).
     ``keys`` (sorted) with ``beta``, ``theta``, ``mode``, ``P``: the state of every bridge that
     flowed in the last segment it was part of; ``t``: flow time so far [T0].
     """
@@ -90,6 +93,7 @@ class CoupledFlow:
     flow_every: int
     n_beads: int
     box: tuple[float, float, float]
+    hold_ratio: float | None = None
     keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     beta: np.ndarray = field(default_factory=lambda: np.zeros(0))
     theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -197,7 +201,8 @@ class CoupledFlow:
         gap = np.flatnonzero(~held & (S > 0))
         if gap.size:
             s_star = rupture_gaps(self.table, V[gap], xi[gap], theta[gap], "exact")
-            held[gap[S[gap] >= FOLD_RATIO * s_star]] = True
+            hold = FOLD_RATIO if self.hold_ratio is None else self.hold_ratio
+            held[gap[S[gap] >= hold * s_star]] = True
         self.n_held += int(held.sum())
         flow = np.flatnonzero(~held)
         film = liq.film.copy()
