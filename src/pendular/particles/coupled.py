@@ -28,14 +28,18 @@ C (P_j - P_i) over the bridges j sharing a bead with i, time in T0):
   last segment from its state there (theta_r, theta_a), a bridge formed since (or ruptured
   and formed again) sliding at theta_a from beta = 0, i.e. advancing, as in the paper.
 * During a segment a bridge whose flow drains it to its exact rupture gap S*(V, theta)
-  ruptures by the engine (the liquid rule; counted as ``n_ruptured_flow``).
+  ruptures by the engine (the liquid rule; counted as ``n_ruptured_flow``). The flow moves
+  liquid only between bridges sharing a bead, so the last bridge of a connected set gains
+  and a segment ends with no bridge only when the engine ruptures its last ones together
+  (the one that stops it and those within FOLD_RATIO of their S*); the engine then runs on
+  with none, the liquid in the films, and set-up A forms bridges from them again.
 * Held bridges: set-up A ruptures at Willett's gap at theta_a, which lies above the exact
   S*(V, theta) of a receding line (theta_r < theta_a; 17 % lower at theta_r = 7 deg,
   theta_a = 32 deg) and, by up to ~2 %, above the exact S* at theta_a itself for V < 1e-2.
   Such a bridge exists in set-up A but has no Young-Laplace shape at its contact-line
   state; it sits out the segment (no flow in or out, volume and state kept), as does one
-  within ``FOLD_RATIO`` of its fold or above the table's V_max xi^3. ``n_held`` counts
-  bridge-segments held. Nothing else ruptures, so with no flow (T0_s -> inf) the volumes
+  within ``FOLD_RATIO`` of its fold (``CoupledFlow.hold_ratio``) or above the table's V_max
+  xi^3. ``n_held`` counts bridge-segments held. Nothing else ruptures, so with no flow (T0_s -> inf) the volumes
   are the paper model's (the flow of a segment vanishes as dt/T0).
 
 Liquid (bridges + films) is conserved to round-off: the flow conserves it and every rupture
