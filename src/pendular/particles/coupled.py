@@ -28,14 +28,18 @@ C (P_j - P_i) over the bridges j sharing a bead with i, time in T0):
   last segment from its state there (theta_r, theta_a), a bridge formed since (or ruptured
   and formed again) sliding at theta_a from beta = 0, i.e. advancing, as in the paper.
 * During a segment a bridge whose flow drains it to its exact rupture gap S*(V, theta)
-  ruptures by the engine (the liquid rule; counted as ``n_ruptured_flow``).
+  ruptures by the engine (the liquid rule; counted as ``n_ruptured_flow``). The flow moves
+  liquid only between bridges sharing a bead, so the last bridge of a connected set gains
+  and a segment ends with no bridge only when the engine ruptures its last ones together
+  (the one that stops it and those within FOLD_RATIO of their S*); the engine then runs on
+  with none, the liquid in the films, and set-up A forms bridges from them again.
 * Held bridges: set-up A ruptures at Willett's gap at theta_a, which lies above the exact
   S*(V, theta) of a receding line (theta_r < theta_a; 17 % lower at theta_r = 7 deg,
   theta_a = 32 deg) and, by up to ~2 %, above the exact S* at theta_a itself for V < 1e-2.
   Such a bridge exists in set-up A but has no Young-Laplace shape at its contact-line
   state; it sits out the segment (no flow in or out, volume and state kept), as does one
-  within ``FOLD_RATIO`` of its fold or above the table's V_max xi^3. ``n_held`` counts
-  bridge-segments held. Nothing else ruptures, so with no flow (T0_s -> inf) the volumes
+  within ``FOLD_RATIO`` of its fold (``CoupledFlow.hold_ratio``) or above the table's V_max
+  xi^3. ``n_held`` counts bridge-segments held. Nothing else ruptures, so with no flow (T0_s -> inf) the volumes
   are the paper model's (the flow of a segment vanishes as dt/T0).
 
 Liquid (bridges + films) is conserved to round-off: the flow conserves it and every rupture
@@ -79,7 +83,10 @@ class CoupledFlow:
 
     table : the bridge table; params : :class:`pendular.transport.TransportParams` (theta_r,
     theta_a [rad], rtol, atol fixed at the start); dt_step : flow time of one CD step [T0];
-    flow_every : CD steps per segment; n_beads; box : (lx, ly, lz) of the CD box [R0].
+    flow_every : CD steps per segment; n_beads; box : (lx, ly, lz) of the CD box [R0];
+    hold_ratio : a gap bridge at S >= hold_ratio S*(V, theta) sits out the segment (None: the
+    engine's ``FOLD_RATIO``, where such a bridge would rupture with the first one that stops the
+    integrator; 1.0 lets it flow, so that the engine ruptures it then, with that one).
     ``keys`` (sorted) with ``beta``, ``theta``, ``mode``, ``P``: the state of every bridge that
     flowed in the last segment it was part of; ``t``: flow time so far [T0].
     """
@@ -90,6 +97,7 @@ class CoupledFlow:
     flow_every: int
     n_beads: int
     box: tuple[float, float, float]
+    hold_ratio: float | None = None
     keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     beta: np.ndarray = field(default_factory=lambda: np.zeros(0))
     theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -197,7 +205,8 @@ class CoupledFlow:
         gap = np.flatnonzero(~held & (S > 0))
         if gap.size:
             s_star = rupture_gaps(self.table, V[gap], xi[gap], theta[gap], "exact")
-            held[gap[S[gap] >= FOLD_RATIO * s_star]] = True
+            hold = FOLD_RATIO if self.hold_ratio is None else self.hold_ratio
+            held[gap[S[gap] >= hold * s_star]] = True
         self.n_held += int(held.sum())
         flow = np.flatnonzero(~held)
         film = liq.film.copy()
