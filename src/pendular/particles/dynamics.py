@@ -137,6 +137,11 @@ class CDParams:
     residual of a sweep times dt at most gap_tol (the interpenetration or
     spurious separation left at one contact; see
     :mod:`pendular.particles.gauss_seidel`); 0, the default, uses ``tol`` only.
+    push_out: the largest separation velocity (R0/t_g, >= 0) the non-penetration
+    target gives a contact that overlaps at the start of the step: the target is
+    min(-S/dt, push_out) for S < 0; inf, the default, removes every overlap within
+    one step (u_n >= -S/dt, the original solver); 0 is Moreau's velocity-level
+    condition u_n >= 0 (see :func:`pendular.particles.gauss_seidel.normal_target`).
     """
 
     dt: float = 0.01
@@ -151,6 +156,7 @@ class CDParams:
     ordering: str = "key"
     relax: float = 1.0
     gap_tol: float = 0.0
+    push_out: float = math.inf
 
     def __post_init__(self) -> None:
         check_range("dt", self.dt, 0.0, 1.0, lo_open=True)
@@ -167,6 +173,7 @@ class CDParams:
             raise DomainError(f"ordering = {self.ordering!r} is not one of 'key', 'slabs'")
         check_range("relax", self.relax, 0.0, 2.0, lo_open=True, hi_open=True)
         check_range("gap_tol", self.gap_tol, 0.0, 1.0, unit="R0")
+        check_range("push_out", self.push_out, 0.0, math.inf, unit="R0/t_g")
 
 
 @dataclass
@@ -237,12 +244,13 @@ def step(sys: CDSystem, p: CDParams) -> StepInfo:
         Ps = P[perm]
         solve = gs_solve_slabs_nb if numba.get_num_threads() > 1 else gs_solve_slabs_serial_nb
         sweeps, res = solve(c.i[perm], c.j[perm], c.normal[perm], c.gap[perm], b.v, b.w, inv_m,
-                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds, p.relax, p.gap_tol)
+                            b.r, inv_I, v_wall, dt, p.mu, p.tol, p.max_iter, Ps, bounds, p.relax, p.gap_tol,
+                            p.push_out)
         P[perm] = Ps
     else:
         solve = gs_solve_nb if p.kernel == "numba" else gs_solve_numpy
         sweeps, res = solve(c.i, c.j, c.normal, c.gap, b.v, b.w, inv_m, b.r, inv_I, v_wall, dt,
-                            p.mu, p.tol, p.max_iter, P, p.relax, p.gap_tol)
+                            p.mu, p.tol, p.max_iter, P, p.relax, p.gap_tol, p.push_out)
     b.x += dt * b.v
     b.x[:, 0] %= sys.box.lx
     b.x[:, 1] %= sys.box.ly

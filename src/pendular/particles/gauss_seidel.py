@@ -8,7 +8,17 @@ end-of-step relative velocities u_k,
 
 * non-penetration (perfectly inelastic, e_n = 0): u_n >= -S/dt, P_n >= 0 and
   P_n (u_n + S/dt) = 0, i.e. an open gap S may close during the step but not
-  beyond contact;
+  beyond contact; an overlap S < 0 left by an earlier step is pushed out within
+  this one (a separation velocity |S|/dt). With ``push_out`` finite the target of
+  an overlap is min(-S/dt, push_out) instead: push_out = 0 is Moreau's
+  velocity-level viability condition u_n >= 0 for a closed contact (Moreau 1988,
+  in Unilateral Contact and Dry Friction in Finite Freedom Dynamics, CISM 302,
+  1; Moreau 1994; Jean 1999), under which an overlap is never pushed out and
+  grows only by the residual of unconverged steps (the position drift of
+  velocity-level schemes, Acary & Brogliato 2008, Numerical Methods for
+  Nonsmooth Dynamical Systems, Springer); a small positive push_out
+  removes overlaps slowly, as the drift correction of NSCD codes does
+  (Radjai & Richefeu 2009, Mech. Mater. 41, 715);
 * Coulomb friction: |P_t| <= mu P_n, sticking (u_t = 0) or sliding with
   P_t = -mu P_n u_t/|u_t|.
 
@@ -91,8 +101,27 @@ def _relative_change(dsum, psum, omega):
 
 
 @jit
-def _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt):
-    """Per contact: a_n, a_t and the target normal velocity -S/dt (constant over the sweeps)."""
+def normal_target(S, dt, push_out):
+    """Lower bound on the end-of-step normal velocity u_n of a contact with gap S [R0].
+
+    -S/dt for an open gap (S >= 0: it may close within the step, but not beyond
+    contact); for an overlap S < 0, min(-S/dt, push_out): the overlap is removed in
+    one step (push_out = inf, the original solver) or at a separation velocity of
+    at most push_out (R0/t_g); push_out = 0 is Moreau's velocity-level condition
+    u_n >= 0 for closed contacts (see the module docstring).
+    """
+    t = -S / dt
+    if S < 0.0 and t > push_out:
+        return push_out
+    return t
+
+
+@jit
+def _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt, push_out):
+    """Per contact: a_n, a_t and the target normal velocity (constant over the sweeps).
+
+    The target is -S/dt, except that an overlap (S < 0) is pushed out at no more than
+    ``push_out`` (:func:`normal_target`)."""
     m = ci.shape[0]
     an_k = np.empty(m)
     at_k = np.empty(m)
@@ -109,7 +138,7 @@ def _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt):
             an = inv_m[cj[k]]
             an_k[k] = an
             at_k[k] = an + rj * rj * inv_I[cj[k]]
-        target_k[k] = -gap[k] / dt
+        target_k[k] = normal_target(gap[k], dt, push_out)
     return an_k, at_k, target_k
 
 
@@ -234,7 +263,7 @@ def _sweep(k0, k1, ci, cj, nrm, v, w, inv_m, r, inv_I, v_wall, mu, P, an_k, at_k
 
 @jit
 def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0,
-                gap_tol=0.0):
+                gap_tol=0.0, push_out=np.inf):
     """Solve the contact impulses in place; returns (sweeps, relative change).
 
     ci, cj: (m,) contact beads (ci = -1 wall); nrm: (m, 3); gap: (m,);
@@ -243,10 +272,12 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
     inv_m, inv_I, r: (n,); P: (m, 3) impulses, warm start on entry, result on exit;
     omega: relaxation factor of each contact update (1: Gauss-Seidel, in (1, 2):
     projected successive over-relaxation, see the module docstring);
-    gap_tol: > 0 adds the residual test (largest normal-velocity residual x dt <= gap_tol, R0).
+    gap_tol: > 0 adds the residual test (largest normal-velocity residual x dt <= gap_tol, R0);
+    push_out: largest separation velocity [R0/t_g] the target gives an overlap (inf: -S/dt,
+    the original solver; 0: Moreau's u_n >= 0), see :func:`normal_target`.
     """
     m = ci.shape[0]
-    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt, push_out)
     _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     rel = 0.0
     it = 0
@@ -262,7 +293,7 @@ def gs_solve_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, ma
 
 @pjit
 def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds,
-                      omega=1.0, gap_tol=0.0):
+                      omega=1.0, gap_tol=0.0, push_out=np.inf):
     """:func:`gs_solve_nb` with the slabs of one parity swept in parallel.
 
     The contacts come grouped by slab: slab s holds contacts bounds[s] <= k <
@@ -273,7 +304,7 @@ def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, t
     partial sums in slab order.
     """
     nslab = bounds.shape[0] - 1
-    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt, push_out)
     _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     ds = np.zeros(nslab)
     ps = np.zeros(nslab)
@@ -304,11 +335,11 @@ def gs_solve_slabs_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, t
 
 @jit
 def gs_solve_slabs_serial_nb(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, bounds,
-                             omega=1.0, gap_tol=0.0):
+                             omega=1.0, gap_tol=0.0, push_out=np.inf):
     """:func:`gs_solve_slabs_nb` compiled without threads (the same bits, none of the cost of
     starting parallel loops): for runs on one thread."""
     nslab = bounds.shape[0] - 1
-    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt)
+    an_k, at_k, target_k = _contact_constants(ci, cj, gap, inv_m, r, inv_I, dt, push_out)
     _apply_warm_start(ci, cj, nrm, v, w, inv_m, r, inv_I, P)
     ds = np.zeros(nslab)
     ps = np.zeros(nslab)
@@ -392,7 +423,7 @@ def _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall):
 
 
 def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol, max_iter, P, omega=1.0,
-                   gap_tol=0.0):
+                   gap_tol=0.0, push_out=np.inf):
     """Plain NumPy twin of :func:`gs_solve_nb` (same arguments, same in-place semantics)."""
 
     def apply(k, dP):
@@ -412,7 +443,8 @@ def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol,
         dsum = psum = vres = 0.0
         for k in range(m):
             i, j, n = ci[k], cj[k], nrm[k]
-            un = _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall) @ n + gap[k] / dt
+            target = normal_target(float(gap[k]), dt, push_out)
+            un = _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall) @ n - target
             vres = max(vres, abs(un) if P[k] @ n > 0.0 else -un)
             an = inv_m[j] + (inv_m[i] if i >= 0 else 0.0)
             at = an + r[j] ** 2 * inv_I[j] + (r[i] ** 2 * inv_I[i] if i >= 0 else 0.0)
@@ -420,7 +452,6 @@ def gs_solve_numpy(ci, cj, nrm, gap, v, w, inv_m, r, inv_I, v_wall, dt, mu, tol,
             u0 = _contact_velocity_np(k, ci, cj, nrm, v, w, r, v_wall) - Wk @ P[k]
             u0n = u0 @ n
             u0t = u0 - u0n * n
-            target = -gap[k] / dt
             if u0n >= target:
                 q = np.zeros(3)
             else:
