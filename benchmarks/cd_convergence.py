@@ -51,8 +51,9 @@ def pour(cfg: PrepareConfig, p: CDParams):
     return sys, info, bed_statistics(sys, info), time.process_time() - t0
 
 
-def normal_residual(sys: CDSystem, info, dt: float, v_wall: float) -> tuple[float, float]:
-    """(max, mean) complementarity residual of the end-of-step normal velocities, in g dt."""
+def normal_residual(sys: CDSystem, info, dt: float, v_wall: float, push_out: float = math.inf) -> tuple[float, float]:
+    """(max, mean) complementarity residual of the end-of-step normal velocities, in g dt (against the
+    target of :func:`pendular.particles.gauss_seidel.normal_target`: -S/dt, overlaps capped at push_out)."""
     c = info.contacts
     if c.i.size == 0:
         return 0.0, 0.0
@@ -64,10 +65,41 @@ def normal_residual(sys: CDSystem, info, dt: float, v_wall: float) -> tuple[floa
     ii = np.where(wall, 0, c.i)
     ui = b.v[ii] + b.r[ii, None] * np.cross(b.w[ii], n)
     ui[wall] = (0.0, 0.0, v_wall)
-    un = ((u - ui) * n).sum(1) + c.gap / dt
+    target = -c.gap / dt
+    target = np.where(c.gap < 0.0, np.minimum(target, push_out), target)
+    un = ((u - ui) * n).sum(1) - target
     pn = (info.P * n).sum(1)
     res = np.where(pn > 0.0, np.abs(un), np.maximum(0.0, -un)) / dt
     return float(res.max()), float(res.mean())
+
+
+def final_statistics(sys: CDSystem, info, liq: Liquid, cfg: PrepareConfig) -> dict:
+    """The agitation statistics of a settled bed: bridge counts, KS distance of the volumes to the
+    exponential, fraction at the formation volume, sigma_V^2/<V>^2, packing and coordination in the
+    bulk slab (``info``: the last step, its force-carrying contacts give the coordination)."""
+    st = bed_statistics(sys, info)
+    bi, bj, bV = liq.bridges()
+    order = np.lexsort((bj, bi))
+    bi, bj, bV = bi[order], bj[order], bV[order]
+    xb, rb = sys.beads.x, sys.beads.r
+    S = gaps_min_image(xb, rb, bi, bj, sys.box)
+    xi = 2 * rb[bi] * rb[bj] / (rb[bi] + rb[bj])
+    bed = PreparedBed(xb.copy(), rb.copy(), np.array([sys.box.lx, sys.box.ly, float((xb[:, 2] + rb).max())]),
+                      bi, bj, np.maximum(S, 0.0), xi, bV, np.full(bi.size, math.radians(cfg.theta_a_deg)),
+                      liq.film.copy(), bi[:0], bj[:0], {}, dataclasses.asdict(cfg))
+    vs = bed.volume_statistics()
+    return {"n_formed": liq.formed, "n_ruptured": liq.ruptured, "n_bridges": int(bi.size),
+            "ks": vs["ks_exponential"], "frac_formation_volume": vs["fraction_at_formation_volume"],
+            "sigma2_rel": float(bV.var() / bV.mean() ** 2) if bV.size else math.nan,
+            "packing_fraction": st["packing_fraction"], "coordination": st["mean_coordination"],
+            "liquid_drift": liq.drift()}
+
+
+def initial_liquid(info0, st0: dict, r: np.ndarray, cfg: PrepareConfig) -> Liquid:
+    """The liquid spread evenly over the force-carrying contacts of the poured bed, as ``prepare`` does."""
+    ti, tj = _touching(info0)
+    total = cfg.W * float((4.0 / 3.0 * math.pi * r ** 3).sum()) / st0["packing_fraction"]
+    return Liquid.evenly(r.size, ti, tj, total, math.radians(cfg.theta_a_deg), cfg.v_new)
 
 
 def shake_and_settle(sys0: CDSystem, info0, st0: dict, cfg: PrepareConfig, p: CDParams) -> dict:
@@ -76,10 +108,7 @@ def shake_and_settle(sys0: CDSystem, info0, st0: dict, cfg: PrepareConfig, p: CD
                    sys0.box, cfg.wall, wall_on=cfg.cycles > 0)
     sys._keys, sys._P = sys0._keys.copy(), sys0._P.copy()
     r = sys.beads.r
-    v_beads = float((4.0 / 3.0 * math.pi * r ** 3).sum())
-    ti, tj = _touching(info0)
-    total = cfg.W * v_beads / st0["packing_fraction"]
-    liq = Liquid.evenly(r.size, ti, tj, total, math.radians(cfg.theta_a_deg), cfg.v_new)
+    liq = initial_liquid(info0, st0, r, cfg)
     t0 = time.process_time()
     new_pn, sw, hit, opened, closed, ov_max, ov_mean, res_max, res_mean = [], [], 0, [], [], [], [], [], []
     prev = None
@@ -91,7 +120,7 @@ def shake_and_settle(sys0: CDSystem, info0, st0: dict, cfg: PrepareConfig, p: CD
         g = info.contacts.gap
         ov_max.append(float(max(0.0, -g.min())) if g.size else 0.0)
         ov_mean.append(float(np.maximum(0.0, -g).mean()) if g.size else 0.0)
-        rm, ra = normal_residual(sys, info, p.dt, (zw1 - zw0) / p.dt)
+        rm, ra = normal_residual(sys, info, p.dt, (zw1 - zw0) / p.dt, p.push_out)
         res_max.append(rm)
         res_mean.append(ra)
         ti, tj = _touching(info)
@@ -113,24 +142,9 @@ def shake_and_settle(sys0: CDSystem, info0, st0: dict, cfg: PrepareConfig, p: CD
     sys.stop_wall()
     info, settled = settle(sys, p, cfg.settle_ke, cfg.max_settle_s / cfg.t_g_s, liquid=liq)
     t_all = time.process_time() - t0
-    st = bed_statistics(sys, info)
-    bi, bj, bV = liq.bridges()
-    order = np.lexsort((bj, bi))
-    bi, bj, bV = bi[order], bj[order], bV[order]
-    xb, rb = sys.beads.x, sys.beads.r
-    S = gaps_min_image(xb, rb, bi, bj, sys.box)
-    xi = 2 * rb[bi] * rb[bj] / (rb[bi] + rb[bj])
-    bed = PreparedBed(xb.copy(), rb.copy(), np.array([sys.box.lx, sys.box.ly, float((xb[:, 2] + rb).max())]),
-                      bi, bj, np.maximum(S, 0.0), xi, bV, np.full(bi.size, math.radians(cfg.theta_a_deg)),
-                      liq.film.copy(), bi[:0], bj[:0], {}, dataclasses.asdict(cfg))
-    vs = bed.volume_statistics()
     sw = np.asarray(sw)
     return {"n_formed_shake": formed_shake, "n_ruptured_shake": ruptured_shake,
-            "n_formed": liq.formed, "n_ruptured": liq.ruptured, "n_bridges": int(bi.size),
-            "ks": vs["ks_exponential"], "frac_formation_volume": vs["fraction_at_formation_volume"],
-            "sigma2_rel": float(bV.var() / bV.mean() ** 2) if bV.size else math.nan,
-            "packing_fraction": st["packing_fraction"], "coordination": st["mean_coordination"],
-            "settled": bool(settled), "liquid_drift": liq.drift(),
+            **final_statistics(sys, info, liq, cfg), "settled": bool(settled),
             "sweeps_mean": float(sw.mean()), "sweeps_max": int(sw.max()), "max_iter_hits": int(hit),
             "steps": int(sw.size), "opened_per_step": float(np.mean(opened)),
             "closed_per_step": float(np.mean(closed)),
