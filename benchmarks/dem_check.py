@@ -321,15 +321,20 @@ def selftest() -> dict:
                                                                                               "ly": 10.0})())
         dem = DEM(sys, cfg, 1e-6, zeta)
         dem.nsub, dem.interval = 1, dem.dt   # sample every DEM step
-        v_in = v_out = None
-        for _ in range(100000):
+        v_in, v_max = None, -math.inf
+        for _ in range(1000000):
             vz = float(dem.v[0, 2])
             dem.interval_step(False)
-            if v_in is None and dem.x[0, 2] < 1.0:
-                v_in = vz
-            if v_in is not None and dem.x[0, 2] > 1.0 and dem.v[0, 2] > 0:
-                v_out = float(dem.v[0, 2])
-                break
+            if v_in is None:
+                if dem.x[0, 2] < 1.0:
+                    v_in = vz   # the impact speed: the velocity of the step before contact
+                continue
+            vz = float(dem.v[0, 2])
+            if vz > v_max:
+                v_max = vz      # rising while pushed by the contact
+            elif v_max > 0.0:
+                break           # the contact force has ended: gravity alone slows the bead
+        v_out = v_max
         out[f"restitution_zeta_{zeta:g}"] = -v_out / v_in
     sys = CDSystem(Beads.at_rest(np.array([[5.0, 5.0, 1.0 - 4.0 / 3.0 * math.pi * 1e-6]]), np.ones(1)),
                    type("B", (), {"lx": 10.0, "ly": 10.0})())
