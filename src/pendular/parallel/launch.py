@@ -144,6 +144,7 @@ class Ranks:
         from pendular.parallel.decompose import LocalNetwork, make_plan
 
         self.n_global = int(net.n_bridges)
+        self.decomposed = net     # the network of this plan (``start`` decomposes again when the engine's changed)
         self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"),
                               root_share=self.root_share)
         self.net = LocalNetwork(self.plan, net)
@@ -154,8 +155,12 @@ class Ranks:
     def root(self) -> bool:
         return self.rank == 0
 
-    def problem(self, table, params, model: str, atol):
-        """The rank's TransportProblem: the local network with a fresh MPIBackend."""
+    def problem(self, table, params, model: str, atol, gaps=None):
+        """The rank's TransportProblem: the local network with a fresh MPIBackend.
+
+        gaps : None (static gaps) or the gap path of the live network's bridges (the serial
+        problem's ``LinearGaps``); the problem gets its slice for this rank's local bridges.
+        """
         from pendular.backends.numba_backend import NumbaBackend
         from pendular.parallel.backend import MPIBackend
         from pendular.transport import TransportProblem
@@ -163,7 +168,78 @@ class Ranks:
         self._bank_backend_stats()
         self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI,
                                   profile=self.profile_path is not None)
-        return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol)
+        local_gaps = None if gaps is None else gaps.subset(self.plan.bridges)
+        return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol,
+                                gaps=local_gaps)
+
+    def start(self, sim, st):
+        """(problem, local state) at the start of ``sim.run`` on ranks, from the global state ``st``.
+
+        Decomposes ``sim._net`` again when it is not the network of the current plan (``move_gaps``
+        gives the simulation a new network); the problem carries this rank's slice of the gap path
+        (moving gaps) and the engine's event hook.
+        """
+        if self.decomposed is not sim._net:
+            self.decompose(sim._net)
+        return self._segment(sim), self.scatter(st)
+
+    def _segment(self, sim):
+        """The rank's problem for the engine's current live network (after :meth:`decompose`)."""
+        #: the serial problem's gap path (all live bridges, in live order), or None: what
+        #: :meth:`sync_gaps` evaluates to keep the global ``sim.S`` current on every rank
+        self.live_gaps = None if sim._gaps is None else sim._gaps.subset(sim.liquid.ids)
+        pb = self.problem(sim.table, sim.params, self.model, sim.atol, gaps=self.live_gaps)
+        pb.event = self.event_hook(sim)   # events and ruptures decided alike on all ranks
+        return pb
+
+    # --- moving gaps on ranks (Simulation.move_gaps) ----------------------------------------------
+    #
+    # Each rank's problem evaluates the gaps of its local bridges (owned and ghosts) at every
+    # stage time (its slice of the gap path: the same multiply-add per bridge as the serial
+    # problem's, so the same gaps bit for bit). The engine's global ``sim.S`` of the live
+    # bridges is kept at the committed time on every rank (``sync_gaps``: elementwise, O(n)),
+    # so the serial event and rupture code reads the serial gaps. The gap stop (the earliest
+    # time a growing gap reaches its aim) is found by each rank over the growing bridges it
+    # owns, then one MIN reduction (exact in any order: every rank takes the serial step);
+    # the bridges due to rupture are collected in global order and ruptured on the gathered
+    # state by the serial ``Simulation._rupture_local`` on every rank.
+
+    def sync_gaps(self, sim, t: float) -> None:
+        """The gaps of the live bridges at time ``t`` into ``sim.S`` (every rank, no communication)."""
+        g = self.live_gaps
+        buf = np.empty(g.n)
+        g.at(float(t), buf)
+        if sim.liquid.all_alive:
+            sim.S[:] = buf
+        else:
+            sim.S[sim.liquid.ids] = buf
+
+    def owned_growing(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        """(live indices, positions in the local state) of the growing bridges this rank owns."""
+        p = self.plan
+        k = p.own_lo + np.flatnonzero(sim._grow[sim.liquid.ids[p.own_lo:p.own_hi]])
+        return k, k - p.own_lo + p.own.start
+
+    def gap_ruptures(self, sim, st, due: np.ndarray):
+        """Rupture the growing bridges due on any rank (``due``: this rank's, live indices, increasing).
+
+        The same on every rank: None when no rank has one, else the new global state after the
+        serial ``sim._rupture_local`` on the gathered state (the bridges in increasing live index,
+        the serial order: ranks own increasing ranges).
+        """
+        due = np.asarray(due, np.int64)
+        if not int(self.comm.allreduce(int(due.size), op=self.MPI.SUM)):
+            return None
+        rup = np.concatenate(self.comm.allgather(due)).astype(np.int64)
+        self.gather(st, sim.state)
+        ids = sim.liquid.ids
+        good = sim._rupture_local(sim.state, rup)
+        self._note_rupture(sim, ids)
+        return good
+
+    def min_time(self, t: float) -> float:
+        """The least ``t`` over the ranks (MIN of doubles: exact, the same on every rank)."""
+        return float(self.comm.allreduce(float(t), op=self.MPI.MIN))
 
     def scatter(self, st):
         """The rank's local state (its local bridges, copies) of the global state ``st``."""
@@ -348,9 +424,7 @@ class Ranks:
         """(problem, local state) to go on with after a rupture: a new decomposition of the
         surviving bridges (``sim._net``), a fresh MPIBackend, and this rank's part of ``good``."""
         self.decompose(sim._net)
-        pb = self.problem(sim.table, sim.params, self.model, sim.atol)
-        pb.event = self.event_hook(sim)
-        return pb, self.scatter(good)
+        return self._segment(sim), self.scatter(good)
 
 
 _SCALARS = ("t", "h", "n_steps", "n_rejected", "n_rhs", "n_trials", "rho", "rho_age", "rho_interval",

@@ -388,11 +388,9 @@ class Simulation:
         within the step) halves the step until the committed S is within that tolerance. Each such
         rupture is listed in :attr:`gap_ruptures`.
         Shrinking gaps do not rupture by the motion (a draining bridge still does, as in a static
-        run). After ``t_end`` the gaps stay at S_end. Not with MPI ranks; a run whose gaps moved
-        takes no checkpoints.
+        run). After ``t_end`` the gaps stay at S_end. On MPI ranks as serially, bit for bit
+        (``parallel.launch.Ranks``); a run whose gaps moved takes no checkpoints.
         """
-        if self.ranks is not None:
-            raise ConfigError("moving gaps under MPI are not supported yet; run serially")
         t0 = float(self.state.t)
         t_end = float(t_end)
         if not (math.isfinite(t_end) and t_end > t0):
@@ -427,7 +425,9 @@ class Simulation:
     def _sync_gaps(self, pb, st) -> None:
         """self.S of the live bridges = their gaps at the committed time (while gaps move)."""
         pb.at_time(st.t)
-        if self.liquid.all_alive:
+        if self.ranks is not None:   # MPI: pb holds this rank's bridges; every rank keeps the global S
+            self.ranks.sync_gaps(self, st.t)
+        elif self.liquid.all_alive:
             self.S[:] = pb.net.S
         else:
             self.S[self.liquid.ids] = pb.net.S
@@ -446,18 +446,27 @@ class Simulation:
         if st.t >= g.t1:
             return None, t_out
         ids = self.liquid.ids
-        k = np.flatnonzero(self._grow[ids])
-        if k.size == 0:
+        rk = self.ranks
+        # the growing live bridges k, at kl in st (MPI: the ones this rank owns; one decision below)
+        k = kl = np.flatnonzero(self._grow[ids]) if rk is None else None
+        if rk is not None:
+            k, kl = rk.owned_growing(self)
+        elif k.size == 0:
             return None, t_out
         i = ids[k]
         # below the table's V_min no bridge with S > 0 is tabulated (its S* < 5e-4 xi): it ruptures
         # as its gap opens
         s_star = np.zeros(k.size)
-        big = st.V[k] >= math.exp(self.table.x0) * self.xi[i] ** 3
-        s_star[big] = rupture_gaps(self.table, st.V[k][big], self.xi[i][big], st.theta[k][big], self.rupture)
+        big = st.V[kl] >= math.exp(self.table.x0) * self.xi[i] ** 3
+        s_star[big] = rupture_gaps(self.table, st.V[kl][big], self.xi[i][big], st.theta[kl][big], self.rupture)
         S_now = self.S[i]
         due = S_now >= (1.0 - GAP_RUPTURE_RTOL) * s_star
-        if due.any():
+        if rk is not None:   # MPI: the bridges due on any rank, ruptured alike on all (gathered state)
+            good = rk.gap_ruptures(self, st, k[due])
+            if good is not None:
+                self._gap_memo = None
+                return good, t_out
+        elif due.any():
             self._gap_memo = None
             return self._rupture_local(st, k[due]), t_out
         if self._gap_memo is None:
@@ -469,7 +478,9 @@ class Simulation:
             secant = (dS > 0) & (m < 1.0)       # NaN (no previous step) compares False
             aim = np.where(secant, (s_star - m * S_now) / (1.0 - m), s_star)
         S_prev[i], star_prev[i] = S_now, s_star
-        t_hit = float(np.min(g.time_at(aim * (1.0 - 0.5 * GAP_RUPTURE_RTOL), i)))
+        t_hit = float(np.min(g.time_at(aim * (1.0 - 0.5 * GAP_RUPTURE_RTOL), i), initial=np.inf))
+        if rk is not None:   # MPI: the earliest over all ranks (MIN: exact), the serial step
+            t_hit = rk.min_time(t_hit)
         # never a step of round-off length: one that overshoots fails its trial and is halved
         return None, min(t_out, max(t_hit, st.t + 1e-9 * (g.t1 - g.t0)))
 
@@ -560,11 +571,7 @@ class Simulation:
         elif rk is None:
             pb = self._make_problem()
         else:   # MPI: st is this rank's local state; self.state the global one, gathered at output times
-            if self._gaps_moved:
-                raise ConfigError("moving gaps under MPI are not supported yet; run serially")
-            pb = rk.problem(self.table, self.params, self.model, self.atol)
-            pb.event = rk.event_hook(self)   # events and ruptures decided alike on all ranks (parallel.launch)
-            st = rk.scatter(st)
+            pb, st = rk.start(self, st)   # events, ruptures and gap stops decided alike on all ranks (parallel.launch)
         if pb is not None:
             scheme = Scheme(pb)
             pb.adopt(st)
