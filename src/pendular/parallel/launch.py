@@ -201,8 +201,8 @@ class Ranks:
     # so the serial event and rupture code reads the serial gaps. The gap stop (the earliest
     # time a growing gap reaches its aim) is found by each rank over the growing bridges it
     # owns, then one MIN reduction (exact in any order: every rank takes the serial step);
-    # the bridges due to rupture are collected in global order and ruptured on the gathered
-    # state by the serial ``Simulation._rupture_local`` on every rank.
+    # the bridges due to rupture (counted in the same reduction) are collected in global order
+    # and ruptured on the gathered state by the serial ``Simulation._rupture_local`` on every rank.
 
     def sync_gaps(self, sim, t: float) -> None:
         """The gaps of the live bridges at time ``t`` into ``sim.S`` (every rank, no communication)."""
@@ -220,26 +220,28 @@ class Ranks:
         k = p.own_lo + np.flatnonzero(sim._grow[sim.liquid.ids[p.own_lo:p.own_hi]])
         return k, k - p.own_lo + p.own.start
 
-    def gap_ruptures(self, sim, st, due: np.ndarray):
-        """Rupture the growing bridges due on any rank (``due``: this rank's, live indices, increasing).
+    def gap_stop(self, sim, st, due: np.ndarray, t_hit: float):
+        """(new global state or None, earliest t_hit over the ranks): the gap stop's one global decision.
 
-        The same on every rank: None when no rank has one, else the new global state after the
-        serial ``sim._rupture_local`` on the gathered state (the bridges in increasing live index,
-        the serial order: ranks own increasing ranges).
+        due : the growing bridges this rank owns that are due to rupture (live indices, increasing);
+        t_hit : this rank's earliest time a growing gap reaches its aim. One Allreduce (MIN of
+        [t_hit, -len(due)]: exact) tells every rank both. When some rank has bridges due, every rank
+        ruptures all of them (in increasing live index, the serial order: ranks own increasing
+        ranges) with the serial ``sim._rupture_local`` on the gathered state; else the serial step
+        end is the least t_hit (the engine's ``_gap_stop``).
         """
         due = np.asarray(due, np.int64)
-        if not int(self.comm.allreduce(int(due.size), op=self.MPI.SUM)):
-            return None
+        mine = np.array([float(t_hit), -float(due.size)])
+        red = np.empty(2)
+        self.comm.Allreduce(mine, red, op=self.MPI.MIN)
+        if red[1] == 0.0:
+            return None, float(red[0])
         rup = np.concatenate(self.comm.allgather(due)).astype(np.int64)
         self.gather(st, sim.state)
         ids = sim.liquid.ids
         good = sim._rupture_local(sim.state, rup)
         self._note_rupture(sim, ids)
-        return good
-
-    def min_time(self, t: float) -> float:
-        """The least ``t`` over the ranks (MIN of doubles: exact, the same on every rank)."""
-        return float(self.comm.allreduce(float(t), op=self.MPI.MIN))
+        return good, float(red[0])
 
     def scatter(self, st):
         """The rank's local state (its local bridges, copies) of the global state ``st``."""

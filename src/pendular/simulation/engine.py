@@ -461,12 +461,7 @@ class Simulation:
         s_star[big] = rupture_gaps(self.table, st.V[kl][big], self.xi[i][big], st.theta[kl][big], self.rupture)
         S_now = self.S[i]
         due = S_now >= (1.0 - GAP_RUPTURE_RTOL) * s_star
-        if rk is not None:   # MPI: the bridges due on any rank, ruptured alike on all (gathered state)
-            good = rk.gap_ruptures(self, st, k[due])
-            if good is not None:
-                self._gap_memo = None
-                return good, t_out
-        elif due.any():
+        if rk is None and due.any():
             self._gap_memo = None
             return self._rupture_local(st, k[due]), t_out
         if self._gap_memo is None:
@@ -479,8 +474,11 @@ class Simulation:
             aim = np.where(secant, (s_star - m * S_now) / (1.0 - m), s_star)
         S_prev[i], star_prev[i] = S_now, s_star
         t_hit = float(np.min(g.time_at(aim * (1.0 - 0.5 * GAP_RUPTURE_RTOL), i), initial=np.inf))
-        if rk is not None:   # MPI: the earliest over all ranks (MIN: exact), the serial step
-            t_hit = rk.min_time(t_hit)
+        if rk is not None:   # MPI: one reduction; the bridges due on any rank ruptured alike on all, or the
+            good, t_hit = rk.gap_stop(self, st, k[due], t_hit)   # earliest t_hit of all ranks (exact)
+            if good is not None:
+                self._gap_memo = None
+                return good, t_out
         # never a step of round-off length: one that overshoots fails its trial and is halved
         return None, min(t_out, max(t_hit, st.t + 1e-9 * (g.t1 - g.t0)))
 

@@ -184,12 +184,16 @@ class TrajectoryRun:
         return (ts - ts[0]).astype(np.float64) * (self.dt / self.T0)
 
     # ------------------------------------------------------------------ the run
-    def run(self, *, progress: bool = False, threads: int | None = None, flow: bool = True) -> TrajectoryResults:
+    def run(self, *, progress: bool = False, threads: int | None = None, flow: bool = True,
+            comm=None) -> TrajectoryResults:
         """Run along every frame; returns :class:`TrajectoryResults` (per-frame series, counts, timings).
 
         flow=False: the events only, without transport between the frames (the limit T0 -> inf:
         at each frame the bridges are return-mapped at the new gaps, ruptured beyond their rupture
         gap and formed at new contacts); used to time everything but the engine.
+        comm: an MPI communicator (``mpiexec``): every rank runs the frames' events alike and the
+        engine integrates each interval on the ranks (``parallel.launch.Ranks``, decomposed per
+        frame); the results are the serial ones bit for bit on every rank (docs/mpi.md).
         """
         from pendular.network.packing import network_from_packing
         from pendular.simulation.engine import Simulation
@@ -254,7 +258,7 @@ class TrajectoryRun:
                                    box=box, periodic=periodic)
                 sim = Simulation.from_state(net, br.state, params, table=tab, films=film, model=self.model,
                                             integrator=self.integrator, backend=self.backend, rupture=self.rupture)
-                sim, S_sim, n_pre = _advance_interval(sim, S_next, float(times[k]), threads=threads)
+                sim, S_sim, n_pre = _advance_interval(sim, S_next, float(times[k]), threads=threads, comm=comm)
                 n_rupt += n_pre + int(sim.n_ruptured_run)
                 live = sim.liquid.ids
                 ea, eb = sim.liquid.ends()
@@ -412,7 +416,7 @@ def _total(V: np.ndarray, film: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------------- the engine and the liquid rule
-def _advance_interval(sim, S_next: np.ndarray, t_next: float, *, threads: int | None = None):
+def _advance_interval(sim, S_next: np.ndarray, t_next: float, *, threads: int | None = None, comm=None):
     """Integrate ``sim`` to ``t_next`` [T0] while the gaps of its bridges move linearly to ``S_next`` [R0] (n,).
 
     The engine's moving gaps (:meth:`pendular.Simulation.move_gaps`, issue 15.1): a bridge ruptures,
@@ -421,6 +425,10 @@ def _advance_interval(sim, S_next: np.ndarray, t_next: float, *, threads: int | 
     """
     S_next = np.asarray(S_next, dtype=np.float64)
     sim.move_gaps(S_next, float(t_next))
+    if comm is not None:    # MPI: this interval's network on the ranks (a new one every frame)
+        from pendular.parallel.launch import Ranks
+
+        sim.ranks = Ranks(comm, sim._net, sim.model)
     sim.run(float(t_next), output=[float(t_next)], pdf_times=(), progress=False, threads=threads)
     return sim, S_next, 0
 
