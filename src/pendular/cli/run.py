@@ -129,16 +129,14 @@ def run(target, figures, restart, as_json, trajectory, dt, T0, h0, R0_m, v_new, 
     Under ``mpiexec -n N`` (N > 1) the same run is integrated on N ranks (docs/mpi.md);
     rank 0 writes the results and prints.
     """
-    from pendular.parallel.launch import launcher_rank
-
     traj_opts = {"dt": dt, "T0": T0, "h0": h0, "R0_m": R0_m, "v_new": v_new}
     if trajectory:
         configs = [t for t in target if t.endswith(".toml") or t == "setup-b"]
         if len(configs) > 1:
             raise click.BadParameter(f"one CONFIG.toml, got {len(configs)}: {' '.join(configs)}", param_hint="TARGET")
         files = list(trajectory) + [t for t in target if t not in configs]
-        return _run_trajectory(_base_config(configs[0] if configs else None), files, figures, restart, as_json,
-                               **traj_opts, **options)
+        return _on_ranks(lambda: _run_trajectory(_base_config(configs[0] if configs else None), files, figures,
+                                                 restart, as_json, **traj_opts, **options))
     given = [n for n, v in (("--dt", dt), ("--T0", T0), ("--h0", h0), ("--R0-m", R0_m), ("--v-new", v_new))
              if v is not None]
     if given and (not target or target[0] == "setup-b" or not target[0].endswith(".toml")):
@@ -150,14 +148,21 @@ def run(target, figures, restart, as_json, trajectory, dt, T0, h0, R0_m, v_new, 
     if target is not None and target.endswith(".toml") and restart is None:
         base = _base_config(target)
         if base.trajectory.files:     # [trajectory] files in the config: a trajectory run
-            return _run_trajectory(base, [], figures, restart, as_json, **traj_opts, **options)
+            return _on_ranks(lambda: _run_trajectory(base, [], figures, restart, as_json, **traj_opts, **options))
         if given:
             raise click.BadParameter(f"{', '.join(given)} apply only with --trajectory or [trajectory] files",
                                      param_hint=given[0])
+    return _on_ranks(lambda: _run(target, figures, restart, as_json, **options))
+
+
+def _on_ranks(job):
+    """``job()``; under MPI the other ranks print nothing: rank 0 reports errors and results."""
+    from pendular.parallel.launch import launcher_rank
+
     if launcher_rank() == 0:
-        return _run(target, figures, restart, as_json, **options)
-    try:      # under MPI the other ranks print nothing: rank 0 reports errors and results
-        return _run(target, figures, restart, as_json, **options)
+        return job()
+    try:
+        return job()
     except (PendularError, ValueError, OSError, click.ClickException):
         raise click.exceptions.Exit(2) from None
 
@@ -235,6 +240,9 @@ def _run_trajectory(base, files, figures, restart, as_json, *, dt, T0, h0, R0_m,
     cfg = replace_sections(replace_options(base, integrators=names, **options), integrators=names,
                            trajectory={"files": list(files) or None, "dt_s": dt, "T0_s": T0, "h0_m": h0,
                                        "R0_m": R0_m, "v_new": v_new})
+    comm = runs._mpi_world(cfg)    # under mpiexec: each interval on the ranks; rank 0 logs, writes and prints
+    root = comm is None or comm.Get_rank() == 0
+    info = _info if root else (lambda msg: None)
     check_output_writable(cfg.output.path)
     net, tc = cfg.network, cfg.trajectory
     traj = read_trajectory(list(tc.files), length_unit=net.length_unit if net.length_unit > 0 else None,
@@ -253,10 +261,13 @@ def _run_trajectory(base, files, figures, restart, as_json, *, dt, T0, h0, R0_m,
                        dt=tc.dt_s, T0=T0, rupture=cfg.events.rupture, model=cfg.transport.model,
                        integrator=it.name, table=runs._table(cfg), backend=cfg.runtime.backend, rtol=it.rtol,
                        atol=it.atol if it.atol > 0 else None, conductance=cfg.transport.conductance,
-                       attrs={"seed": int(cfg.runtime.seed), "output_path": str(cfg.output.path)})
-    _info(f"trajectory: {traj.n_frames} frames of {traj.n_beads} beads from {len(traj.paths)} file(s), "
+                       attrs={"seed": int(cfg.runtime.seed), "output_path": str(cfg.output.path),
+                              **({} if comm is None else {"mpi_ranks": int(comm.Get_size())})})
+    info(f"trajectory: {traj.n_frames} frames of {traj.n_beads} beads from {len(traj.paths)} file(s), "
           f"t = 0 .. {tr.times()[-1]:.6g} T0 (T0 = {T0:.6g} s)")
-    res = tr.run(progress=cfg.runtime.progress, threads=cfg.runtime.threads)
+    res = tr.run(progress=cfg.runtime.progress and root, threads=cfg.runtime.threads, comm=comm)
+    if not root:
+        return
     res.write(cfg.output.path)
     _info(f"wrote {cfg.output.path}")
     _print_summary(res.summary(), as_json)
