@@ -140,15 +140,24 @@ class Ranks:
 
     def decompose(self, net) -> None:
         """(Re)build this rank's plan and local network for the global network ``net``
-        (at the start, and on the surviving bridges after every rupture)."""
-        from pendular.parallel.decompose import LocalNetwork, make_plan
+        (at the start, and on the surviving bridges after every rupture).
+
+        A network of fewer serial chunks than ranks (fewer bridges than ranks: a trajectory's
+        late frames, the last survivors of many ruptures) cannot be cut into whole chunks per
+        rank: then every rank integrates all of it alone (``replicated``: its data collectives
+        on ``MPI.COMM_SELF``), the serial arithmetic on every rank, so the same results.
+        """
+        from pendular.parallel.decompose import LocalNetwork, chunk_bounds, make_plan
 
         self.n_global = int(net.n_bridges)
         self.decomposed = net     # the network of this plan (``start`` decomposes again when the engine's changed)
-        self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"),
+        self.replicated = self.size > 1 and chunk_bounds(self.n_global).shape[0] - 1 < self.size
+        #: the communicator of the decomposition (the state's gathers, the backend, the events)
+        self.dcomm = self.MPI.COMM_SELF if self.replicated else self.comm
+        self.plan = make_plan(net, self.dcomm.Get_size(), self.dcomm.Get_rank(), ghosts=(self.model == "network"),
                               root_share=self.root_share)
         self.net = LocalNetwork(self.plan, net)
-        self.counts = [int(c) for c in self.comm.allgather(self.plan.n_own)]
+        self.counts = [int(c) for c in self.dcomm.allgather(self.plan.n_own)]
         self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]
 
     @property
@@ -166,7 +175,7 @@ class Ranks:
         from pendular.transport import TransportProblem
 
         self._bank_backend_stats()
-        self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI,
+        self.backend = MPIBackend(NumbaBackend(), self.dcomm, self.plan, MPI=self.MPI,
                                   profile=self.profile_path is not None)
         local_gaps = None if gaps is None else gaps.subset(self.plan.bridges)
         return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol,
@@ -233,10 +242,10 @@ class Ranks:
         due = np.asarray(due, np.int64)
         mine = np.array([float(t_hit), -float(due.size)])
         red = np.empty(2)
-        self.comm.Allreduce(mine, red, op=self.MPI.MIN)
+        self.dcomm.Allreduce(mine, red, op=self.MPI.MIN)
         if red[1] == 0.0:
             return None, float(red[0])
-        rup = np.concatenate(self.comm.allgather(due)).astype(np.int64)
+        rup = np.concatenate(self.dcomm.allgather(due)).astype(np.int64)
         self.gather(st, sim.state)
         ids = sim.liquid.ids
         good = sim._rupture_local(sim.state, rup)
@@ -290,7 +299,7 @@ class Ranks:
         self.prof["record_s"] += time.perf_counter() - t1
         self.prof["n_record"] += 1
 
-    def finish(self, sim, local):
+    def finish(self, sim, local, gather: bool = True):
         """End of a run on ranks (also after an IntegrationError, which every rank raises alike):
         the final state gathered into ``sim.state`` on every rank, and rank 0's recorder
         broadcast to the others (one Allgatherv and one broadcast per run). Returns ``sim.state``.
@@ -298,9 +307,12 @@ class Ranks:
         Then every rank holds the serial run's state and recorder, so its Results, its
         checkpoint payload and a later ``run`` are the serial ones (only rank 0 writes files).
         With ``PENDULAR_MPI_PROFILE`` set, rank 0 writes every rank's profile there.
+        gather=False: ``local`` is already the global state (every bridge ruptured during the run:
+        the engine then records the films' output times on every rank); only the recorder is sent.
         """
         t0 = time.perf_counter()
-        self.gather(local, sim.state)
+        if gather:
+            self.gather(local, sim.state)
         rec = self.comm.bcast(sim.recorder if self.root else None, root=0)
         if not self.root:
             sim.recorder = rec
@@ -376,7 +388,7 @@ class Ranks:
             if p.own_lo <= g < p.own_hi:
                 _own_into(self, st, sim.state)
                 yes = int(bool(sim._at_rupture_gap(sim.state, int(g))))
-            return bool(self.comm.allreduce(yes, op=self.MPI.MAX))
+            return bool(self.dcomm.allreduce(yes, op=self.MPI.MAX))
 
         return event
 
@@ -450,7 +462,7 @@ def _own_into(rk: Ranks, local, into):
 def _gather(rk: Ranks, local, into, root_only: bool = False):
     o = rk.plan.own
     types = {"mode": rk.MPI.SIGNED_CHAR}
-    recv = not root_only or rk.root
+    recv = not root_only or rk.dcomm.Get_rank() == 0
     for k in ("V", "beta", "theta", "mode", "P"):
         src = np.ascontiguousarray(getattr(local, k)[o])     # a slice of a 1-d array: no copy
         assert src.dtype == (np.int8 if k == "mode" else np.float64), (k, src.dtype)
@@ -461,11 +473,11 @@ def _gather(rk: Ranks, local, into, root_only: bool = False):
                 dst = np.array(dst)
                 setattr(into, k, dst)
         if not root_only:
-            rk.comm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
+            rk.dcomm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
         elif recv:
-            rk.comm.Gatherv([src, typ], [dst, rk.counts, rk.displs, typ], root=0)
+            rk.dcomm.Gatherv([src, typ], [dst, rk.counts, rk.displs, typ], root=0)
         else:
-            rk.comm.Gatherv([src, typ], None, root=0)
+            rk.dcomm.Gatherv([src, typ], None, root=0)
     for k in _SCALARS:
         setattr(into, k, getattr(local, k))
     into.extra = dict(local.extra)

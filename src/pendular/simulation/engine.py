@@ -677,8 +677,8 @@ class Simulation:
             numba.set_num_threads(threads_before)
             if bar is not None:
                 bar.close()
-        if rk is not None and pb is not None:   # MPI: the final state and rank 0's recorder on every rank
-            rk.finish(self, st)
+        if rk is not None:   # MPI: the final state (unless every bridge ruptured) and rank 0's recorder on every rank
+            rk.finish(self, st, gather=pb is not None)
         wall = time.perf_counter() - w0
         self._bridge_rhs += self._net.n_bridges * (st.n_rhs - rhs_seg0)
         self._settle_gaps()
