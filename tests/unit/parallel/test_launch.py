@@ -31,6 +31,9 @@ class _Comm(_Comm):
 
     def Gatherv(self, send, recv, root=0):
         recv[0][...] = send[0]
+
+    def Allreduce(self, send, recv, op=None):
+        recv[...] = send
 _VARS = launch.LAUNCHER_SIZE_VARS + launch._RANK_VARS
 
 
@@ -124,9 +127,23 @@ def test_ruptures_on_a_stand_in_rank_are_the_serial_ones():
     np.testing.assert_array_equal(sim.liquid.film, ser_sim.liquid.film)
 
 
-def test_moving_gaps_are_refused_on_ranks():
-    sim = _gap_sim()
-    sim.move_gaps(np.asarray(sim.S) * 1.5, 1e-3)
-    sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
-    with pytest.raises(ConfigError, match="moving gaps under MPI are not supported yet"):
-        sim.run(1e-3, progress=False)
+def test_moving_gaps_on_a_stand_in_rank_are_the_serial_ones():
+    # every other gap bridge opens by 0.3 R0 until t = 5e-3: growing gaps reach their rupture gap
+    # (the gap stop, the liquid rule on the gathered state, a new decomposition), the rest stay
+    grid = pendular.OutputGrid(n_times=6)
+    out = []
+    for on_rank in (False, True):
+        sim = _gap_sim()
+        S = np.asarray(sim.S, np.float64)
+        sim.move_gaps(np.where(S > 0, S + 0.3 * (np.arange(S.size) % 2), S), 5e-3)
+        if on_rank:
+            sim.ranks = launch.Ranks(_Comm(), sim._net, "network", MPI=MPI1)
+        out.append((sim, sim.run(1e-2, output=grid, progress=False)))
+    (ser_sim, ser), (sim, one) = out
+    assert len(ser_sim.gap_ruptures) >= 5 and sim.gap_ruptures == ser_sim.gap_ruptures
+    for k in ("rhs_evaluations", "n_steps", "n_rejected", "trial_evaluations", "n_ruptured_run"):
+        assert one.stats[k] == ser.stats[k], k
+    for v in ser.dataset.data_vars:
+        np.testing.assert_array_equal(one.dataset[v].values, ser.dataset[v].values, err_msg=v)
+    np.testing.assert_array_equal(sim.S, ser_sim.S)
+    np.testing.assert_array_equal(sim.liquid.film, ser_sim.liquid.film)
