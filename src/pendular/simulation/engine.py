@@ -447,12 +447,12 @@ class Simulation:
             return None, t_out
         ids = self.liquid.ids
         rk = self.ranks
-        # the growing live bridges k, at kl in st (MPI: the ones this rank owns; one decision below)
-        k = kl = np.flatnonzero(self._grow[ids]) if rk is None else None
-        if rk is not None:
+        if rk is None:   # the growing live bridges k, at kl in st
+            k = kl = np.flatnonzero(self._grow[ids])
+            if k.size == 0:
+                return None, t_out
+        else:            # MPI: the ones this rank owns (one decision for all ranks below)
             k, kl = rk.owned_growing(self)
-        elif k.size == 0:
-            return None, t_out
         i = ids[k]
         # below the table's V_min no bridge with S > 0 is tabulated (its S* < 5e-4 xi): it ruptures
         # as its gap opens
