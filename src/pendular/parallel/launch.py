@@ -140,30 +140,117 @@ class Ranks:
 
     def decompose(self, net) -> None:
         """(Re)build this rank's plan and local network for the global network ``net``
-        (at the start, and on the surviving bridges after every rupture)."""
-        from pendular.parallel.decompose import LocalNetwork, make_plan
+        (at the start, and on the surviving bridges after every rupture).
+
+        A network of fewer serial chunks than ranks (fewer bridges than ranks: a trajectory's
+        late frames, the last survivors of many ruptures) cannot be cut into whole chunks per
+        rank: then every rank integrates all of it alone (``replicated``: its data collectives
+        on ``MPI.COMM_SELF``), the serial arithmetic on every rank, so the same results.
+        """
+        from pendular.parallel.decompose import LocalNetwork, chunk_bounds, make_plan
 
         self.n_global = int(net.n_bridges)
-        self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"),
+        self.decomposed = net     # the network of this plan (``start`` decomposes again when the engine's changed)
+        self.replicated = self.size > 1 and chunk_bounds(self.n_global).shape[0] - 1 < self.size
+        #: the communicator of the decomposition (the state's gathers, the backend, the events)
+        self.dcomm = self.MPI.COMM_SELF if self.replicated else self.comm
+        self.plan = make_plan(net, self.dcomm.Get_size(), self.dcomm.Get_rank(), ghosts=(self.model == "network"),
                               root_share=self.root_share)
         self.net = LocalNetwork(self.plan, net)
-        self.counts = [int(c) for c in self.comm.allgather(self.plan.n_own)]
+        self.counts = [int(c) for c in self.dcomm.allgather(self.plan.n_own)]
         self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]
 
     @property
     def root(self) -> bool:
         return self.rank == 0
 
-    def problem(self, table, params, model: str, atol):
-        """The rank's TransportProblem: the local network with a fresh MPIBackend."""
+    def problem(self, table, params, model: str, atol, gaps=None):
+        """The rank's TransportProblem: the local network with a fresh MPIBackend.
+
+        gaps : None (static gaps) or the gap path of the live network's bridges (the serial
+        problem's ``LinearGaps``); the problem gets its slice for this rank's local bridges.
+        """
         from pendular.backends.numba_backend import NumbaBackend
         from pendular.parallel.backend import MPIBackend
         from pendular.transport import TransportProblem
 
         self._bank_backend_stats()
-        self.backend = MPIBackend(NumbaBackend(), self.comm, self.plan, MPI=self.MPI,
+        self.backend = MPIBackend(NumbaBackend(), self.dcomm, self.plan, MPI=self.MPI,
                                   profile=self.profile_path is not None)
-        return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol)
+        local_gaps = None if gaps is None else gaps.subset(self.plan.bridges)
+        return TransportProblem(self.net, table, params, model=model, backend=self.backend, atol=atol,
+                                gaps=local_gaps)
+
+    def start(self, sim, st):
+        """(problem, local state) at the start of ``sim.run`` on ranks, from the global state ``st``.
+
+        Decomposes ``sim._net`` again when it is not the network of the current plan (``move_gaps``
+        gives the simulation a new network); the problem carries this rank's slice of the gap path
+        (moving gaps) and the engine's event hook.
+        """
+        if self.decomposed is not sim._net:
+            self.decompose(sim._net)
+        return self._segment(sim), self.scatter(st)
+
+    def _segment(self, sim):
+        """The rank's problem for the engine's current live network (after :meth:`decompose`)."""
+        #: the serial problem's gap path (all live bridges, in live order), or None: what
+        #: :meth:`sync_gaps` evaluates to keep the global ``sim.S`` current on every rank
+        self.live_gaps = None if sim._gaps is None else sim._gaps.subset(sim.liquid.ids)
+        pb = self.problem(sim.table, sim.params, self.model, sim.atol, gaps=self.live_gaps)
+        pb.event = self.event_hook(sim)   # events and ruptures decided alike on all ranks
+        return pb
+
+    # --- moving gaps on ranks (Simulation.move_gaps) ----------------------------------------------
+    #
+    # Each rank's problem evaluates the gaps of its local bridges (owned and ghosts) at every
+    # stage time (its slice of the gap path: the same multiply-add per bridge as the serial
+    # problem's, so the same gaps bit for bit). The engine's global ``sim.S`` of the live
+    # bridges is kept at the committed time on every rank (``sync_gaps``: elementwise, O(n)),
+    # so the serial event and rupture code reads the serial gaps. The gap stop (the earliest
+    # time a growing gap reaches its aim) is found by each rank over the growing bridges it
+    # owns, then one MIN reduction (exact in any order: every rank takes the serial step);
+    # the bridges due to rupture (counted in the same reduction) are collected in global order
+    # and ruptured on the gathered state by the serial ``Simulation._rupture_local`` on every rank.
+
+    def sync_gaps(self, sim, t: float) -> None:
+        """The gaps of the live bridges at time ``t`` into ``sim.S`` (every rank, no communication)."""
+        g = self.live_gaps
+        buf = np.empty(g.n)
+        g.at(float(t), buf)
+        if sim.liquid.all_alive:
+            sim.S[:] = buf
+        else:
+            sim.S[sim.liquid.ids] = buf
+
+    def owned_growing(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        """(live indices, positions in the local state) of the growing bridges this rank owns."""
+        p = self.plan
+        k = p.own_lo + np.flatnonzero(sim._grow[sim.liquid.ids[p.own_lo:p.own_hi]])
+        return k, k - p.own_lo + p.own.start
+
+    def gap_stop(self, sim, st, due: np.ndarray, t_hit: float):
+        """(new global state or None, earliest t_hit over the ranks): the gap stop's one global decision.
+
+        due : the growing bridges this rank owns that are due to rupture (live indices, increasing);
+        t_hit : this rank's earliest time a growing gap reaches its aim. One Allreduce (MIN of
+        [t_hit, -len(due)]: exact) tells every rank both. When some rank has bridges due, every rank
+        ruptures all of them (in increasing live index, the serial order: ranks own increasing
+        ranges) with the serial ``sim._rupture_local`` on the gathered state; else the serial step
+        end is the least t_hit (the engine's ``_gap_stop``).
+        """
+        due = np.asarray(due, np.int64)
+        mine = np.array([float(t_hit), -float(due.size)])
+        red = np.empty(2)
+        self.dcomm.Allreduce(mine, red, op=self.MPI.MIN)
+        if red[1] == 0.0:
+            return None, float(red[0])
+        rup = np.concatenate(self.dcomm.allgather(due)).astype(np.int64)
+        self.gather(st, sim.state)
+        ids = sim.liquid.ids
+        good = sim._rupture_local(sim.state, rup)
+        self._note_rupture(sim, ids)
+        return good, float(red[0])
 
     def scatter(self, st):
         """The rank's local state (its local bridges, copies) of the global state ``st``."""
@@ -212,7 +299,7 @@ class Ranks:
         self.prof["record_s"] += time.perf_counter() - t1
         self.prof["n_record"] += 1
 
-    def finish(self, sim, local):
+    def finish(self, sim, local, gather: bool = True):
         """End of a run on ranks (also after an IntegrationError, which every rank raises alike):
         the final state gathered into ``sim.state`` on every rank, and rank 0's recorder
         broadcast to the others (one Allgatherv and one broadcast per run). Returns ``sim.state``.
@@ -220,9 +307,12 @@ class Ranks:
         Then every rank holds the serial run's state and recorder, so its Results, its
         checkpoint payload and a later ``run`` are the serial ones (only rank 0 writes files).
         With ``PENDULAR_MPI_PROFILE`` set, rank 0 writes every rank's profile there.
+        gather=False: ``local`` is already the global state (every bridge ruptured during the run:
+        the engine then records the films' output times on every rank); only the recorder is sent.
         """
         t0 = time.perf_counter()
-        self.gather(local, sim.state)
+        if gather:
+            self.gather(local, sim.state)
         rec = self.comm.bcast(sim.recorder if self.root else None, root=0)
         if not self.root:
             sim.recorder = rec
@@ -298,7 +388,7 @@ class Ranks:
             if p.own_lo <= g < p.own_hi:
                 _own_into(self, st, sim.state)
                 yes = int(bool(sim._at_rupture_gap(sim.state, int(g))))
-            return bool(self.comm.allreduce(yes, op=self.MPI.MAX))
+            return bool(self.dcomm.allreduce(yes, op=self.MPI.MAX))
 
         return event
 
@@ -348,9 +438,7 @@ class Ranks:
         """(problem, local state) to go on with after a rupture: a new decomposition of the
         surviving bridges (``sim._net``), a fresh MPIBackend, and this rank's part of ``good``."""
         self.decompose(sim._net)
-        pb = self.problem(sim.table, sim.params, self.model, sim.atol)
-        pb.event = self.event_hook(sim)
-        return pb, self.scatter(good)
+        return self._segment(sim), self.scatter(good)
 
 
 _SCALARS = ("t", "h", "n_steps", "n_rejected", "n_rhs", "n_trials", "rho", "rho_age", "rho_interval",
@@ -374,7 +462,7 @@ def _own_into(rk: Ranks, local, into):
 def _gather(rk: Ranks, local, into, root_only: bool = False):
     o = rk.plan.own
     types = {"mode": rk.MPI.SIGNED_CHAR}
-    recv = not root_only or rk.root
+    recv = not root_only or rk.dcomm.Get_rank() == 0
     for k in ("V", "beta", "theta", "mode", "P"):
         src = np.ascontiguousarray(getattr(local, k)[o])     # a slice of a 1-d array: no copy
         assert src.dtype == (np.int8 if k == "mode" else np.float64), (k, src.dtype)
@@ -385,11 +473,11 @@ def _gather(rk: Ranks, local, into, root_only: bool = False):
                 dst = np.array(dst)
                 setattr(into, k, dst)
         if not root_only:
-            rk.comm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
+            rk.dcomm.Allgatherv([src, typ], [dst, rk.counts, rk.displs, typ])
         elif recv:
-            rk.comm.Gatherv([src, typ], [dst, rk.counts, rk.displs, typ], root=0)
+            rk.dcomm.Gatherv([src, typ], [dst, rk.counts, rk.displs, typ], root=0)
         else:
-            rk.comm.Gatherv([src, typ], None, root=0)
+            rk.dcomm.Gatherv([src, typ], None, root=0)
     for k in _SCALARS:
         setattr(into, k, getattr(local, k))
     into.extra = dict(local.extra)
