@@ -479,6 +479,25 @@ def test_blocked_lookup_matches_scalar_kernel(tab):
     assert np.max(np.abs(P[ok] - Pr[ok])[far] / scale[far]) < 1e-14
 
 
+def test_check_lookups_of_the_build_are_the_array_lookups_bit_for_bit(tab):
+    # measure_errors runs serial kernels (a parallel one compiles several times longer):
+    # the same values as the array kernels, so the stored errors do not change
+    from pendular.bridge.tables import build as B
+
+    V, S, th = mixed_points(tab, 23)
+    P2, beta2, st2 = T.sliding_lookup_many(tab, V, S, th)
+    beta_in = np.where(st2 == 0, beta2 * 1.001, 0.3)   # pinned from beside the sliding bridge, bad inputs too
+    P, beta, st, thp, stp = B._lookup_checks(tab, V, S, th, beta_in)
+    th2, _, stp2 = T.pinned_lookup_many(tab, V, S, beta_in, th)
+    for a, b in ((P, P2), (beta, beta2), (st, st2), (thp, th2), (stp, stp2)):
+        np.testing.assert_array_equal(a, b)
+    assert {T.STATUS_OK, T.STATUS_RUPTURED} <= set(st) and T.STATUS_OK in set(stp)
+    s, ss = B._rupture_checks(tab, V, th)
+    s2, ss2 = T.rupture_lookup_many(tab, V, th)
+    np.testing.assert_array_equal(s, s2)
+    np.testing.assert_array_equal(ss, ss2)
+
+
 def test_sliding_P_many_is_the_lookup_pressure(tab):
     V, S, th = mixed_points(tab, 22)
     P = np.full(V.size, np.nan)

@@ -16,7 +16,9 @@ import numpy as np
 
 from pendular.bridge import profile as _exact
 from pendular.bridge.tables.grid import _assemble, _axes, _sstar_axes, gap_from_q
-from pendular.bridge.tables.lookups import pinned_lookup_many, rupture_lookup_many, sliding_lookup_many
+from pendular.bridge.tables.evaluate import _swx_consts
+from pendular.bridge.tables.lookups import (_BLOCK, _STATUS_DEFERRED, _sliding_block, _sliding_deferred,
+                                            pinned_lookup, rupture_lookup)
 from pendular.bridge.tables.numpy_twins import _needs_exact_np, beta_ref, pscale
 from pendular.bridge.tables.spec import PRESETS, BridgeTable, SolverFns, TableSpec
 from pendular.errors import NoSolutionError
@@ -273,6 +275,41 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
     return tab._replace(build_time_s=build_time, **errors)
 
 
+# The check lookups of measure_errors: serial kernels, the same lookups point for point as
+# sliding_lookup_many (in blocks of _BLOCK), rupture_lookup_many and pinned_lookup_many, so the
+# measured errors are the same to the bit. A few thousand points take milliseconds; the three
+# parallel array kernels cost a quarter of a first run's compile time, and the main job does not
+# call them.
+@numba.njit(cache=True, nogil=True)
+def _rupture_checks(tab, V, theta):
+    n = V.shape[0]
+    s = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        s[i], status[i] = rupture_lookup(tab, V[i], theta[i])
+    return s, status
+
+
+@numba.njit(cache=True, nogil=True)
+def _lookup_checks(tab, V, S, theta, beta_exact):
+    # sliding (P, beta, status) at (V, S, theta); pinned (theta, status) from the exact beta
+    n = V.shape[0]
+    P = np.empty(n)
+    beta = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    swc = _swx_consts(tab.hxs)
+    for lo in range(0, n, _BLOCK):
+        _sliding_block(tab, swc, V, S, theta, lo, min(n, lo + _BLOCK), P, beta, status, True)
+    for i in range(n):
+        if status[i] == _STATUS_DEFERRED:
+            _sliding_deferred(V, S, theta, P, beta, status, True, i)
+    th = np.empty(n)
+    st_p = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        th[i], _, st_p[i] = pinned_lookup(tab, V[i], S[i], beta_exact[i], theta[i])
+    return P, beta, status, th, st_p
+
+
 def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver: SolverFns, *, kernels=None):
     """Seeded random off-grid points over the table domain with exact solver values.
 
@@ -294,7 +331,7 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
     sstar = fold[:, 7]
     # q up to 1 under the smaller of the exact and the tabulated S*, so a point is
     # never beyond the table's (slightly different) rupture gap
-    s_tab, _ = rupture_lookup_many(tab, V, th)
+    s_tab, _ = _rupture_checks(tab, V, th)
     S = gap_from_q(q, V, np.minimum(sstar, s_tab))
     S[q == 0] = 0.0
     res = sliding_lines(V, th, S[:, None].copy())[:, 0, :]
@@ -302,7 +339,7 @@ def sample_points(tab: BridgeTable, n: int, seed: int, theta_max: float, solver:
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         _fail("sliding bridge at a check point", V[i], S[i], th[i], res[i, 0])
-    return dict(V=V, S=S, theta=th, P=res[:, 1], beta=res[:, 2], Sstar=sstar)
+    return dict(V=V, S=S, theta=th, P=res[:, 1], beta=res[:, 2], Sstar=sstar, Sstar_tab=s_tab)
 
 
 def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns, *, kernels=None) -> dict:
@@ -314,9 +351,8 @@ def measure_errors(tab: BridgeTable, spec: TableSpec, solver: SolverFns, *, kern
     """
     pts = sample_points(tab, spec.n_check, spec.seed, spec.check_theta_max, solver, kernels=kernels)
     V, S, th = pts["V"], pts["S"], pts["theta"]
-    P, beta, st = sliding_lookup_many(tab, V, S, th)
-    sl, _ = rupture_lookup_many(tab, V, th)
-    thp, _, stp = pinned_lookup_many(tab, V, S, pts["beta"], th)
+    P, beta, st, thp, stp = _lookup_checks(tab, V, S, th, pts["beta"])
+    sl = pts["Sstar_tab"]
     if np.any(st != 0):
         raise NoSolutionError(f"table lookup failed at {np.count_nonzero(st)} check points (status {np.unique(st)})")
     # P crosses zero (bulging bridges at large V, theta): relative to |P| or, where
