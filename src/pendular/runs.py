@@ -277,8 +277,12 @@ def diffusion_line(D_e: float, tau_e: float) -> str:
     return f"D_e = {D_e:.6g} R0^2/T0, tau_e = {tau_e:.6g} T0"
 
 
-_TRANSPORT_COMPILE_S = 20
-"""Rough wall time [s] of compiling the transport kernels on one core (a first run; for the notice)."""
+_TRANSPORT_COMPILE_S = 70
+"""Rough wall time [s] of compiling the transport kernels on one core (a first run; for the notice).
+
+Measured (session 9, numba 0.68, 2-core EPYC VM): the README's quick start compiled 71 s CPU of
+kernels after the table was built (the network and lattice kernels, the fast-path tables, dP/dV
+for D_e); compiling is serial, so that is its wall time on an idle machine."""
 
 
 def _compile_notice(cfg, log: Log) -> None:

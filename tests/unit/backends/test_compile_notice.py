@@ -33,3 +33,29 @@ def test_run_logs_the_notice_only_on_a_cold_cache(monkeypatch):
     monkeypatch.setattr(k, "kernels_cold", lambda: False)
     runs._compile_notice(cfg, lines.append)
     assert len(lines) == 1
+    assert f"about {runs._TRANSPORT_COMPILE_S} s on one core" in lines[0]
+
+
+def test_a_cold_exported_entry_is_announced_once_through_the_notice(tmp_path, monkeypatch):
+    """``_export.compile_all`` says one line (to ``set_notice``'s target) before compiling a cold entry point."""
+    from pendular.bridge import _export
+
+    src = tmp_path / "cold_entry_mod.py"
+    src.write_text("from numba import carray\n\n\ndef entry(x, out_ptr):\n    out = carray(out_ptr, 1)\n"
+                   "    out[0] = 3.0 * x\n    return 0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("cold_entry_mod")
+    lines = []
+    monkeypatch.setattr(_export, "notice", lines.append)
+    monkeypatch.setattr(_export, "announced", False)
+    try:
+        e = _export.Exported(mod.entry, "int32(f8, CPointer(f8))", "pendular_test_cold_entry_1")
+        assert e.cold()
+        _export.compile_all([e], "a test entry", seconds=7)
+        assert lines == ["pendular: compiling the numba kernels once for this install (a test entry, about 7 s on "
+                         "one core; later runs load them from numba's cache)..."]
+        assert not e.cold() and e.cfunc.address != 0
+        _export.compile_all([e], "a test entry")      # loaded: nothing more is said
+        assert len(lines) == 1
+    finally:
+        sys.modules.pop("cold_entry_mod", None)
