@@ -314,7 +314,7 @@ def test_a_build_is_announced_in_one_line_with_its_cache_path(tmp_path, monkeypa
     path = T.cache_path(spec, FAKE.version)
     lines = []
     T.get_table(spec, progress=False, solver=FAKE, log=lines.append)
-    assert lines == [f"pendular: building the bridge table once (about 2 min); it will be cached at {path}"]
+    assert lines == [f"pendular: building the bridge table once (about 1 min); it will be cached at {path}"]
     T.get_table(spec, progress=True, solver=FAKE, log=lines.append)   # cached: loaded, nothing said
     assert len(lines) == 1
     capsys.readouterr()
@@ -323,8 +323,8 @@ def test_a_build_is_announced_in_one_line_with_its_cache_path(tmp_path, monkeypa
     assert capsys.readouterr().err == ""
     T.get_table(spec, progress=True, solver=FAKE, rebuild=True)
     assert capsys.readouterr().err.splitlines()[0] == lines[0]
-    # the estimate grows with the grid: the presets' measured build times, 97 s and 243 s, rounded up
-    assert [T.build_minutes(T.PRESETS[k]) for k in ("default", "fine")] == [2, 5]
+    # the estimate grows with the grid: the presets' first builds (about 52 s and 200 s), rounded up
+    assert [T.build_minutes(T.PRESETS[k]) for k in ("default", "fine")] == [1, 4]
     assert T.build_minutes(T.TableSpec(nx=400, nq=200, ntheta=400)) > 20
 
 

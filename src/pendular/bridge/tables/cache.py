@@ -221,9 +221,13 @@ def _warn(msg: str) -> None:
     warnings.warn(msg, TableCacheWarning, stacklevel=3)
 
 
-# Wall time of a build, t = _BUILD_FIXED_S + _BUILD_NODE_S (nx nq ntheta + _FOLD_COST n_S*), from the
-# build_time_s of the default and fine tables (2 cores; the compilation of the build kernels included)
-_BUILD_FIXED_S = 85.0
+# Wall time of a build on 2 cores, t = _BUILD_FIXED_S + _BUILD_NODE_S (nx nq ntheta + _FOLD_COST n_S*).
+# _BUILD_NODE_S: the difference of the default and fine tables' build_time_s (97 s, 243 s; session 7).
+# _BUILD_FIXED_S: the first build of an install, which compiles the build kernels (7 s) and the serial
+# check lookups of measure_errors (26 s); the exact solver is compiled before, at its import, and
+# announced apart. Session 9, from CPU seconds on a loaded 2-core EPYC VM: 34 s of compiling (serial)
+# and 35 s of solving on 2 threads (about 18 s of wall), less the node term's 11.5 s.
+_BUILD_FIXED_S = 40.0
 _BUILD_NODE_S = 3.7e-5
 _FOLD_COST = 5.0  # one S* node (a fold by continuation, or a full solve) in sliding solves
 
