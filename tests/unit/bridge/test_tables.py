@@ -480,7 +480,7 @@ def test_blocked_lookup_matches_scalar_kernel(tab):
 
 
 def test_check_lookups_of_the_build_are_the_array_lookups_bit_for_bit(tab):
-    # measure_errors runs serial kernels (a parallel one compiles several times longer):
+    # measure_errors runs serial kernels (they compile in less time than the parallel ones):
     # the same values as the array kernels, so the stored errors do not change
     from pendular.bridge.tables import build as B
 

@@ -277,9 +277,9 @@ def build_table(spec: TableSpec | str = "default", progress: bool = True, *,
 
 # The check lookups of measure_errors: serial kernels, the same lookups point for point as
 # sliding_lookup_many (in blocks of _BLOCK), rupture_lookup_many and pinned_lookup_many, so the
-# measured errors are the same to the bit. A few thousand points take milliseconds; the three
-# parallel array kernels cost a quarter of a first run's compile time, and the main job does not
-# call them.
+# measured errors are the same to the bit. A few thousand points take milliseconds; the main job
+# calls none of the parallel array kernels, and on a first run these two compile in 26 s CPU
+# where the three parallel ones took 30 s (session 9; most of it is the lookup code itself).
 @numba.njit(cache=True, nogil=True)
 def _rupture_checks(tab, V, theta):
     n = V.shape[0]
