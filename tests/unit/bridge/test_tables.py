@@ -314,7 +314,7 @@ def test_a_build_is_announced_in_one_line_with_its_cache_path(tmp_path, monkeypa
     path = T.cache_path(spec, FAKE.version)
     lines = []
     T.get_table(spec, progress=False, solver=FAKE, log=lines.append)
-    assert lines == [f"pendular: building the bridge table once (about 2 min); it will be cached at {path}"]
+    assert lines == [f"pendular: building the bridge table once (about 1 min); it will be cached at {path}"]
     T.get_table(spec, progress=True, solver=FAKE, log=lines.append)   # cached: loaded, nothing said
     assert len(lines) == 1
     capsys.readouterr()
@@ -323,8 +323,8 @@ def test_a_build_is_announced_in_one_line_with_its_cache_path(tmp_path, monkeypa
     assert capsys.readouterr().err == ""
     T.get_table(spec, progress=True, solver=FAKE, rebuild=True)
     assert capsys.readouterr().err.splitlines()[0] == lines[0]
-    # the estimate grows with the grid: the presets' measured build times, 97 s and 243 s, rounded up
-    assert [T.build_minutes(T.PRESETS[k]) for k in ("default", "fine")] == [2, 5]
+    # the estimate grows with the grid: the presets' first builds (about 52 s and 200 s), rounded up
+    assert [T.build_minutes(T.PRESETS[k]) for k in ("default", "fine")] == [1, 4]
     assert T.build_minutes(T.TableSpec(nx=400, nq=200, ntheta=400)) > 20
 
 
@@ -477,6 +477,25 @@ def test_blocked_lookup_matches_scalar_kernel(tab):
     assert np.all(np.abs(beta[ok] / br[ok] - 1.0) <= tol)
     far = r < 0.99
     assert np.max(np.abs(P[ok] - Pr[ok])[far] / scale[far]) < 1e-14
+
+
+def test_check_lookups_of_the_build_are_the_array_lookups_bit_for_bit(tab):
+    # measure_errors runs serial kernels (they compile in less time than the parallel ones):
+    # the same values as the array kernels, so the stored errors do not change
+    from pendular.bridge.tables import build as B
+
+    V, S, th = mixed_points(tab, 23)
+    P2, beta2, st2 = T.sliding_lookup_many(tab, V, S, th)
+    beta_in = np.where(st2 == 0, beta2 * 1.001, 0.3)   # pinned from beside the sliding bridge, bad inputs too
+    P, beta, st, thp, stp = B._lookup_checks(tab, V, S, th, beta_in)
+    th2, _, stp2 = T.pinned_lookup_many(tab, V, S, beta_in, th)
+    for a, b in ((P, P2), (beta, beta2), (st, st2), (thp, th2), (stp, stp2)):
+        np.testing.assert_array_equal(a, b)
+    assert {T.STATUS_OK, T.STATUS_RUPTURED} <= set(st) and T.STATUS_OK in set(stp)
+    s, ss = B._rupture_checks(tab, V, th)
+    s2, ss2 = T.rupture_lookup_many(tab, V, th)
+    np.testing.assert_array_equal(s, s2)
+    np.testing.assert_array_equal(ss, ss2)
 
 
 def test_sliding_P_many_is_the_lookup_pressure(tab):
