@@ -88,12 +88,26 @@ class MPIBackend:
         self.own_net = SimpleNamespace(S=S, xi=xi, bead_a=plan.own_a, bead_b=plan.own_b,
                                        bridges_per_bead=plan.nb, conductance=plan.conductance,
                                        lattice_L=0)
+        # lattice row plans: the lattice kernels on the owned rows (parallel.kernels); the
+        # stiffness takes the serial lattice form (unweighted, times the uniform weight 12 C)
+        self.L = int(plan.lattice_L)
+        if self.L:
+            self.C = float(plan.conductance[0])
+            self.own_lat = SimpleNamespace(**vars(self.own_net))
+            self.own_lat.lattice_L = self.L
+        # the reduction chunks this rank meets (c0..c1-1); where a rank boundary cuts one (row
+        # plans), the lower rank's partial is summed on by the upper one (cut_in / cut_out)
         c0, c1 = plan.chunks
-        self.nchunk = plan.bounds.shape[0] - 1
-        self.counts = np.array(comm.allgather(c1 - c0), np.int64)
+        b = plan.bounds
+        self.cut_in = bool(b[c0] < plan.own_lo)
+        self.cut_out = bool(b[c1] > plan.own_hi)
+        self.fin = (c0, c1 - int(self.cut_out))        # the chunks whose sums end here
+        self.nchunk = b.shape[0] - 1
+        self.counts = np.array(comm.allgather(self.fin[1] - self.fin[0]), np.int64)
         self.displs = np.concatenate([[0], np.cumsum(self.counts)[:-1]])
-        self.part = np.zeros(c1 - c0)
-        self.allpart = np.zeros(self.nchunk)
+        self.part = np.zeros(max(c1 - c0, 1))
+        self.allpart = np.zeros(int(self.counts.sum()))
+        self._carry = np.zeros(1)
         self.rbuf = {q: np.empty(v.size) for q, v in plan.recv.items()}
         self.sbuf = {q: np.empty(v.size) for q, v in plan.send.items()}
         self.last_failure = (-1, 0)
@@ -154,10 +168,35 @@ class MPIBackend:
         self.stats["reductions"] += 1
         self.stats["reduce_s"] += time.perf_counter() - t
 
-    def _global_partials(self):
+    def _global_partials(self, kernel, *args):
+        """The serial chunked sum: ``kernel(*args, bounds, c0, c1, lo, hi, s0, part, p0)`` over this
+        rank's chunks (whole chunks, and the parts of chunks cut by its boundaries, in order
+        across the ranks), the finished partials gathered in chunk order and combined."""
+        p = self.plan
+        b, lo, hi = p.bounds, p.own_lo, p.own_hi
+        c0, c1 = p.chunks
+        part = self.part
         t = time.perf_counter()
+        req = None
+        last = c1 - 1
+        if self.cut_out and (last > c0 or not self.cut_in):
+            # the cut chunk at the top first (from 0.0), so the rank above waits least for it
+            kernel(*args, b, last, c1, lo, hi, 0.0, part, c0)
+            req = self.comm.Isend(part[last - c0:last - c0 + 1], dest=p.rank + 1, tag=15)
+        a = c0 + int(self.cut_in)
+        e = last if self.cut_out else c1
+        if e > a:
+            kernel(*args, b, a, e, lo, hi, 0.0, part, c0)
+        if self.cut_in:
+            self.comm.Recv(self._carry, source=p.rank - 1, tag=15)
+            kernel(*args, b, c0, c0 + 1, lo, hi, float(self._carry[0]), part, c0)
+            if self.cut_out and last == c0:          # a chunk over this whole rank: pass it on
+                self.comm.Send(part[0:1], dest=p.rank + 1, tag=15)
+        if req is not None:
+            req.Wait()
         D = self.MPI.DOUBLE
-        self.comm.Allgatherv([self.part, D], [self.allpart, self.counts, self.displs, D])
+        f0, f1 = self.fin
+        self.comm.Allgatherv([part[f0 - c0:f1 - c0], D], [self.allpart, self.counts, self.displs, D])
         self._count_reduce(t)
         return float(red.combine(self.allpart))
 
@@ -196,9 +235,7 @@ class MPIBackend:
 
     def global_total(self, x) -> float:
         """The serial chunked sum of the global array whose owned slice ``x[own]`` this rank holds."""
-        p = self.plan
-        red.chunk_partials_sum(x[self.o], p.bounds, p.chunks[0], p.chunks[1], p.own_lo, self.part)
-        return self._global_partials()
+        return self._global_partials(red.span_partials_sum, x[self.o])
 
     # --- the protocol -----------------------------------------------------------------------------
     def fast_path(self, tab, net, params):
@@ -237,7 +274,12 @@ class MPIBackend:
             self.exchange(P)
         self._fresh = 0           # the next trial or commit changes P
         p = self.plan
-        gather_sums(p.sum_ptr, p.sum_idx, P, Sigma, p.lattice)
+        if self.L:
+            from pendular.parallel.kernels import lattice_sums_rows
+
+            lattice_sums_rows(self.L, p.pmap, p.sum_rows, P, Sigma)
+        else:
+            gather_sums(p.sum_ptr, p.sum_idx, P, Sigma, p.lattice)
 
     def total(self, x):
         """The global sum, in local units: total(x) / x.shape[0] is the global mean (see reduce)."""
@@ -245,6 +287,12 @@ class MPIBackend:
 
     def rhs(self, model, net, P, Sigma, Pbar, CNc, F):
         o = self.o
+        if model == 0 and self.L:
+            from pendular.parallel.kernels import lattice_rhs_rows
+
+            p = self.plan
+            bad, code = lattice_rhs_rows(self.L, p.pmap, p.rows[0], p.rows[1], self.C, P, Sigma, F)
+            return self._fail(bad - o.start if bad >= 0 else -1, code)
         bad, code = self.local.rhs(model, self.own_net, P[o], Sigma, Pbar, CNc, F[o])
         return self._fail(bad, code)
 
@@ -257,6 +305,16 @@ class MPIBackend:
     def stage_trial(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P, Sigma, Pbar, CNc,
                     Dprev, Dcur, F0, mu, nu, mut, gt, h, fast=None):
         o = self.o
+        if model == 0 and fast is not None and self.L:
+            from pendular.bridge.fastpath import pressure_args
+            from pendular.parallel.kernels import lattice_stage_trial_rows
+
+            p = self.plan
+            bad, code = lattice_stage_trial_rows(*pressure_args(fast), tab, self.L, p.pmap, p.rows[0],
+                                                 p.rows[1], o.start, self.C, V0, beta, theta,
+                                                 float(theta_r), float(theta_a), P, Sigma, Dprev, Dcur,
+                                                 F0, mu, nu, mut, gt, h)
+            return self._fail(bad - o.start if bad >= 0 else -1, code, self._halo_of(P))
         # the fused own-bridge kernel knows only the xi = 1, S = 0 law: packings with Derjaguin
         # factors or gap bridges (fast.gen) take the local backend's stage + trial
         if (model == 0 and fast is not None and self.fused and fast.gen.size == 0
@@ -278,7 +336,8 @@ class MPIBackend:
 
     def stiffness(self, model, tab, net, V0, beta, theta, theta_r, theta_a, P0, rel, fast=None):
         o = self.o
-        v, bad, code = self.local.stiffness(model, tab, self.own_net, V0[o], beta[o], theta[o],
+        net_o = self.own_lat if self.L else self.own_net
+        v, bad, code = self.local.stiffness(model, tab, net_o, V0[o], beta[o], theta[o],
                                             theta_r, theta_a, P0[o], rel, fast=fast)
         t = time.perf_counter()
         v = float(self.comm.allreduce(float(v), op=self.MPI.MAX))
@@ -288,7 +347,6 @@ class MPIBackend:
 
     def rkc_error_sq(self, V0, D, F0, F1, h, atol, rtol):
         o = self.o
-        p = self.plan
-        red.chunk_partials_rkc(V0[o], D[o], F0[o], F1[o], float(h), float(atol), float(rtol), p.bounds,
-                               p.chunks[0], p.chunks[1], p.own_lo, self.part)
-        return self._local_units(self._global_partials(), V0.shape[0])
+        S = self._global_partials(red.span_partials_rkc, V0[o], D[o], F0[o], F1[o], float(h), float(atol),
+                                  float(rtol))
+        return self._local_units(S, V0.shape[0])

@@ -37,7 +37,7 @@ import numpy as np
 
 from pendular.errors import DomainError, check_range
 
-__all__ = ["NCHUNK", "chunk_bounds", "split_chunks", "Plan", "make_plans", "make_plan",
+__all__ = ["NCHUNK", "chunk_bounds", "split_chunks", "Plan", "make_plans", "make_plan", "lattice_rows_eligible",
            "rcb_partition", "rcb_order", "LocalNetwork"]
 
 #: the serial kernels' fixed chunk count (``backends.numba_kernels._NCHUNK``; checked by the tests)
@@ -178,6 +178,16 @@ class Plan:
     recv: dict = field(default_factory=dict)
     send: dict = field(default_factory=dict)
     n_pad: int = 0
+    #: lattice row plans (``make_plans(..., lattice_rows=True)``): the lattice side L (0: not one)
+    lattice_L: int = 0
+    #: the owned z rows (global r = x L + y; bridges 3 L r0 .. 3 L r1 - 1)
+    rows: tuple = (0, 0)
+    #: global rows whose bead sums the owned fluxes read (owned rows, their +x and +y rows)
+    sum_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: local x plane of every global x plane of the window (-1 outside it), (L,)
+    pmap: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: the ghost slots the halo fills (None: every slot outside ``own``)
+    need: np.ndarray | None = None
 
     @property
     def n_local(self) -> int:
@@ -266,13 +276,17 @@ def _plan_core(net, cuts, bounds, r, ghosts):
                 conductance=Cl, mean_coordination=float(net.mean_coordination()))
 
 
-def _link(plans, cuts, bounds):
-    """Fill recv/send: ghosts of each rank grouped by owner, in global order on both sides."""
-    owner_lo = bounds[cuts[:-1]]
+def _link(plans, owner_lo):
+    """Fill recv/send: ghosts of each rank grouped by owner, in global order on both sides.
+
+    owner_lo (nranks,): the first global bridge each rank owns."""
     for p in plans:
-        ghost = np.ones(p.n_local, bool)
-        ghost[p.own] = False
-        gl = np.flatnonzero(ghost)
+        if p.need is None:
+            ghost = np.ones(p.n_local, bool)
+            ghost[p.own] = False
+            gl = np.flatnonzero(ghost)
+        else:
+            gl = p.need
         owners = np.searchsorted(owner_lo, p.bridges[gl], side="right") - 1
         for q in np.unique(owners):
             sel = gl[owners == q]
@@ -282,32 +296,101 @@ def _link(plans, cuts, bounds):
     return plans
 
 
+def _lattice_rows_plan(net, L: int, cuts, r: int, bounds) -> Plan:
+    """Rank r's plan on the implicit lattice: z rows cuts[r]..cuts[r+1]-1 in a window of whole
+    x planes (the owned planes and one plane on each side, periodic), sorted by global index.
+
+    Local bead j is window bead j (``pmap`` maps a global x plane to its window plane), local
+    bridge 3 j + k its +x/+y/+z bridge, so a row's 3 L bridges are contiguous locally as in
+    the serial arrays. The window is the whole lattice when it would span L planes or more.
+    """
+    L2 = L * L
+    n = 3 * L2 * L
+    r0, r1 = int(cuts[r]), int(cuts[r + 1])
+    lo, hi = 3 * L * r0, 3 * L * r1
+    x0, x1 = r0 // L, (r1 - 1) // L
+    planes = (np.arange(L, dtype=np.int64) if x1 - x0 + 3 >= L
+              else np.unique(np.arange(x0 - 1, x1 + 2, dtype=np.int64) % L))
+    pmap = np.full(L, -1, np.int64)
+    pmap[planes] = np.arange(planes.size)
+    beads = (planes[:, None] * L2 + np.arange(L2, dtype=np.int64)).ravel()
+    bridges = (3 * beads[:, None] + np.arange(3, dtype=np.int64)).ravel()
+    o0 = int(np.searchsorted(bridges, lo))
+    own = slice(o0, o0 + (hi - lo))
+    if not np.array_equal(bridges[own], np.arange(lo, hi)):       # the owned planes are adjacent
+        raise AssertionError(f"rank {r}: owned rows {r0}..{r1} are not contiguous in the window")
+    a, b = _bridge_beads(net, lo, hi)
+    sums = np.unique(np.concatenate([a, b]))          # whole rows: own, +x and +y rows (+z: own)
+    _, glists = _lattice_bead_lists(L, sums)
+    ghost = np.setdiff1d(glists, np.arange(lo, hi))
+    C = np.asarray(net.conductance, np.float64)
+    return Plan(rank=r, nranks=len(cuts) - 1, n_global=n, chunks=_chunk_span(bounds, lo, hi),
+                bounds=bounds, own_lo=lo, own_hi=hi, bridges=bridges, own=own, beads=beads,
+                own_a=np.searchsorted(beads, a).astype(np.int32),
+                own_b=np.searchsorted(beads, b).astype(np.int32),
+                nb=np.full(beads.size, 6, np.int32), sum_ptr=np.zeros(1, np.int64),
+                sum_idx=np.zeros(0, np.int64), lattice=True, S=_per_item(net.S, bridges),
+                xi=_per_item(net.xi, bridges), conductance=C.copy(),
+                mean_coordination=float(net.mean_coordination()), lattice_L=L, rows=(r0, r1),
+                sum_rows=np.unique(sums // L), pmap=pmap, need=np.searchsorted(bridges, ghost))
+
+
+def _chunk_span(bounds, lo: int, hi: int) -> tuple:
+    """(first, last + 1) of the reduction chunks that bridges lo..hi-1 meet (the last rank's
+    span runs to the last chunk, so that empty trailing chunks are added as in the serial sum)."""
+    nch = bounds.shape[0] - 1
+    last = nch if hi >= bounds[-1] else int(np.searchsorted(bounds, hi, side="left"))
+    return int(np.searchsorted(bounds, lo, side="right") - 1), last
+
+
+def lattice_rows_eligible(net) -> bool:
+    """True for an implicit cubic lattice with a uniform conductance (the lattice kernels' networks)."""
+    L = int(getattr(net, "lattice_L", 0) or 0)
+    return bool(L) and np.asarray(net.conductance).shape[0] == 1
+
+
 def make_plans(net, nranks: int, *, ghosts: bool = True, weights=None,
-               pad_pow2: bool = False, root_share: float | None = None) -> list[Plan]:
+               pad_pow2: bool = False, root_share: float | None = None,
+               lattice_rows: bool = False) -> list[Plan]:
     """Plans of every rank (the set-up is replicated: each rank can build all of them).
 
     ghosts=False for the mean field (no bead sums: no ghosts, no halo). pad_pow2: local
     arrays of a power-of-two length (``Plan.n_pad``), for results bit for bit equal to the
     serial run with today's integrators. root_share: rank 0's fraction of the bridges
     (:func:`split_chunks`); any split gives the same results (ranks own whole chunks).
+
+    lattice_rows: on an implicit lattice with uniform conductance (and ghosts), ranks own
+    whole z rows in a window of x planes (:func:`_lattice_rows_plan`), so that the MPI
+    backend runs the lattice kernels (``parallel.kernels``) on them; a reduction chunk cut
+    by a rank boundary is summed on in order across the ranks (``MPIBackend``, docs/mpi.md).
+    ``weights`` then weigh rows (per bridge, summed over each row).
     """
     n = int(net.n_bridges)
     if n < 1:
         raise DomainError("n_bridges = 0 is outside the allowed range [1, inf) for a parallel run")
     bounds = chunk_bounds(n)
-    cuts = split_chunks(bounds, nranks, weights, root_share)
-    plans = [_plan_core(net, cuts, bounds, r, ghosts) for r in range(int(nranks))]
+    if lattice_rows and ghosts and lattice_rows_eligible(net):
+        L = int(net.lattice_L)
+        rb = np.arange(L * L + 1, dtype=np.int64) * (3 * L)
+        cuts = split_chunks(rb, nranks, weights, root_share)
+        plans = [_lattice_rows_plan(net, L, cuts, r, bounds) for r in range(int(nranks))]
+        owner_lo = rb[cuts[:-1]]
+    else:
+        cuts = split_chunks(bounds, nranks, weights, root_share)
+        plans = [_plan_core(net, cuts, bounds, r, ghosts) for r in range(int(nranks))]
+        owner_lo = bounds[cuts[:-1]]
     if pad_pow2:
         for p in plans:
             p.n_pad = 1 << max(p.n_local - 1, 0).bit_length()
-    return _link(plans, cuts, bounds) if ghosts else plans
+    return _link(plans, owner_lo) if ghosts else plans
 
 
 def make_plan(net, nranks: int, rank: int, *, ghosts: bool = True, pad_pow2: bool = False,
-              root_share: float | None = None) -> Plan:
+              root_share: float | None = None, lattice_rows: bool = False) -> Plan:
     """This rank's plan (its send lists need the other ranks' ghost sets: all are built)."""
     check_range("rank", rank, 0, nranks - 1)
-    return make_plans(net, nranks, ghosts=ghosts, pad_pow2=pad_pow2, root_share=root_share)[int(rank)]
+    return make_plans(net, nranks, ghosts=ghosts, pad_pow2=pad_pow2, root_share=root_share,
+                      lattice_rows=lattice_rows)[int(rank)]
 
 
 # --- recursive coordinate bisection of bead packings ------------------------------------------

@@ -1,4 +1,5 @@
-"""The fused RKC stage + fast trial on a rank's owned bridges (general incidence).
+"""Rank-local kernels: the fused RKC stage + fast trial on owned bridges (general incidence),
+and the lattice kernels on a rank's owned z rows (lattice row plans).
 
 The serial lattice run fuses the stage and the next trial (``numba_kernels.lattice_stage_trial``);
 a rank's owned bridges are not a full periodic lattice, so they would run the two general
@@ -11,12 +12,13 @@ and the increment are the same expressions, the pressure the same ``fast_pressur
 import numpy as np
 from numba import prange
 
-from pendular._jit import pjit
+from pendular._jit import jit, pjit
 from pendular.backends import numba_kernels as k
-from pendular.backends.protocol import FAIL_NONE
-from pendular.bridge.fastpath import fast_pressure, outside
+from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE
+from pendular.bridge.fastpath import fast_pressure, fast_pressure_block, outside, pressure_work
 
-__all__ = ["stage_trial_fast_own"]
+__all__ = ["stage_trial_fast_own", "lattice_sums_rows", "lattice_rhs_rows", "lattice_stage_trial_rows",
+           "sum_row", "stage_trial_row"]
 
 _BLOCK = 1024
 
@@ -50,3 +52,146 @@ def stage_trial_fast_own(G, Tp, inv_hu, inv_hs, V_max, tab, bead_a, bead_b, nb, 
         return -1, FAIL_NONE
     return k._redo_chunks(slow, _BLOCK, tab, V0, Dcur, 1.0, np.zeros(1), np.ones(1), beta, theta,
                           theta_r, theta_a, P)
+
+
+# --- the lattice kernels on a rank's rows (decompose.make_plans(..., lattice_rows=True)) -----
+# The serial lattice kernels (numba_kernels.lattice_bead_sums, lattice_rhs, lattice_stage_trial)
+# loop over z rows r = x L + y of 3 L contiguous bridges; here the same per-row work runs over
+# the rank's rows, on the local window of whole x planes: a global bead x L^2 + (y L + z) is
+# local bead pmap[x] L^2 + (y L + z). The row offsets come from the serial _lattice_row
+# (global, periodic) and are mapped into the window, so every value (the fluxes, the stage
+# increments, the blocked fast trial) is the serial one bit for bit.
+
+
+@jit
+def _local_bead(b, L2, pmap):
+    """Window bead of the global bead b (its x plane through pmap)."""
+    x = b // L2
+    return pmap[x] * L2 + (b - x * L2)
+
+
+@jit
+def _rows_up(r, L, pmap):
+    """Local first beads of global row r and of its +x and +y rows (``_lattice_row`` in the window)."""
+    row, rx, ry = k._lattice_row(r, L)
+    L2 = L * L
+    return _local_bead(row, L2, pmap), _local_bead(rx, L2, pmap), _local_bead(ry, L2, pmap)
+
+
+@jit
+def _rows_down(r, L, pmap):
+    """Local first beads of global row r and of its -x and -y rows (the bead sums' neighbours)."""
+    x = r // L
+    y = r - x * L
+    L2 = L * L
+    return (_local_bead(r * L, L2, pmap), _local_bead(k._wrap_down(x, L) * L2 + y * L, L2, pmap),
+            _local_bead(x * L2 + k._wrap_down(y, L) * L, L2, pmap))
+
+
+@jit
+def sum_row(L, P, Sigma, row, rx, ry):
+    """Sigma of the L beads row..row+L-1: own +x/+y/+z bridges, then the -x (row rx), -y (row ry)
+    and -z bridges, in ``numba_kernels.lattice_bead_sums``' grouping."""
+    for z in range(L):
+        c = row + z
+        zm = k._wrap_down(z, L)
+        Sigma[c] = ((P[3 * c] + P[3 * c + 1] + P[3 * c + 2])
+                    + (P[3 * (rx + z)] + P[3 * (ry + z) + 1] + P[3 * (row + zm) + 2]))
+
+
+@jit
+def stage_trial_row(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev, Dcur, F0, mu, nu,
+                    mut, gt, h, row, rx, ry, vb, wf, wi):
+    """The RKC stage and the blocked fast trial of the 3 L bridges of one z row (first bead
+    ``row``, its +x / +y rows ``rx`` / ``ry``), as ``numba_kernels._lattice_stage_trial`` does
+    per row; returns the number of new volumes outside the fast law."""
+    out = 0
+    for z in range(L):
+        i = 3 * (row + z)
+        f0, f1, f2 = k._lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
+        d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
+        d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
+        d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
+        Dcur[i] = d0
+        Dcur[i + 1] = d1
+        Dcur[i + 2] = d2
+        v0 = V0[i] + d0
+        v1 = V0[i + 1] + d1
+        v2 = V0[i + 2] + d2
+        vb[3 * z] = v0
+        vb[3 * z + 1] = v1
+        vb[3 * z + 2] = v2
+        out += outside(v0, V_max) + outside(v1, V_max) + outside(v2, V_max)
+    fast_pressure_block(G, Tp, inv_hu, inv_hs, V_max, 3 * L, vb, beta, 3 * row, P, 3 * row, wf, wi)
+    return out
+
+
+@pjit
+def lattice_sums_rows(L, pmap, rows, P, Sigma):
+    """Sigma of the beads of the global rows ``rows`` (local window arrays)."""
+    for j in prange(rows.shape[0]):
+        row, rx, ry = _rows_down(rows[j], L, pmap)
+        sum_row(L, P, Sigma, row, rx, ry)
+
+
+@pjit
+def lattice_rhs_rows(L, pmap, r0, r1, C, P, Sigma, F):
+    """F = dV/dt on the bridges of global rows r0..r1-1; returns (first local non-finite or -1, code)."""
+    nr = r1 - r0
+    flag = np.zeros(max(nr, 1), np.int64)
+    for j in prange(nr):
+        row, rx, ry = _rows_up(r0 + j, L, pmap)
+        bad = 0
+        for z in range(L):
+            i = 3 * (row + z)
+            f0, f1, f2 = k._lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
+            F[i] = f0
+            F[i + 1] = f1
+            F[i + 2] = f2
+            bad += 0 if np.isfinite(f0 + f1 + f2) else 1
+        flag[j] = bad
+    for j in range(nr):
+        if flag[j] != 0:
+            row, _, _ = _rows_up(r0 + j, L, pmap)
+            for i in range(3 * row, 3 * row + 3 * L):
+                if not np.isfinite(F[i]):
+                    return i, FAIL_NONFINITE
+    return -1, FAIL_NONE
+
+
+@pjit
+def _lattice_stage_trial_rows(G, Tp, inv_hu, inv_hs, V_max, L, pmap, r0, r1, C, V0, beta, P, Sigma,
+                              Dprev, Dcur, F0, mu, nu, mut, gt, h):
+    """Per owned row (global r0..r1-1): :func:`stage_trial_row`; its count of volumes outside."""
+    nr = r1 - r0
+    slow = np.zeros(max(nr, 1), np.int64)
+    nblk = (nr + L - 1) // L
+    for b in prange(nblk):
+        # work arrays of the blocked trial, once per L rows (the serial kernel: once per x plane)
+        vb = np.empty(3 * L)
+        wf, wi = pressure_work(3 * L)
+        for j in range(b * L, min(nr, (b + 1) * L)):
+            row, rx, ry = _rows_up(r0 + j, L, pmap)
+            slow[j] = stage_trial_row(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev,
+                                      Dcur, F0, mu, nu, mut, gt, h, row, rx, ry, vb, wf, wi)
+    return slow
+
+
+def lattice_stage_trial_rows(G, Tp, inv_hu, inv_hs, V_max, tab, L, pmap, r0, r1, first, C, V0, beta,
+                             theta, theta_r, theta_a, P, Sigma, Dprev, Dcur, F0, mu, nu, mut, gt, h):
+    """``numba_kernels.lattice_stage_trial`` on the owned rows r0..r1-1 of a rank's window.
+
+    ``first``: the local index of the first owned bridge (row r0). A row with a volume outside
+    the fast law is redone by the general law, as serially (whole rows). Returns (first failing
+    local bridge or -1, code).
+    """
+    slow = _lattice_stage_trial_rows(G, Tp, inv_hu, inv_hs, V_max, int(L), pmap, int(r0), int(r1),
+                                     float(C), V0, beta, P, Sigma, Dprev, Dcur, F0, float(mu),
+                                     float(nu), float(mut), float(gt), float(h))
+    if not slow.any():
+        return -1, FAIL_NONE
+    nown = 3 * int(L) * (int(r1) - int(r0))
+    idx = k._redo_list(slow, 3 * int(L), nown, k._NOIDX) + int(first)
+    _, bad, code, _ = k._general(k.OP_TRIAL, tab, V0, Dcur, 1.0, k._S0, k._XI1, beta, theta, theta_r,
+                                 theta_a, P, idx=idx)
+    return int(bad), int(code)

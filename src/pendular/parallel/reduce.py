@@ -27,30 +27,46 @@ import numpy as np
 
 from pendular._jit import jit
 
-__all__ = ["chunk_partials_sum", "chunk_partials_rkc", "combine", "local_units", "serial_sum"]
+__all__ = ["chunk_partials_sum", "chunk_partials_rkc", "span_partials_sum", "span_partials_rkc",
+           "combine", "local_units", "serial_sum"]
 
 
 @jit
-def chunk_partials_sum(x, bounds, c0, c1, lo, part):
-    """part[c - c0] = sequential sum of chunk c (global bounds; x holds bridges lo.. locally)."""
+def span_partials_sum(x, bounds, c0, c1, lo, hi, s0, part, p0):
+    """part[c - p0] = the sequential sum of chunk c over the bridges lo..hi-1 x holds (x[0] is
+    bridge lo), from s0 for chunk c0 and from 0.0 for the others.
+
+    A chunk cut by a rank boundary is summed on from the lower rank's partial (s0), so the
+    sum is the serial one bit for bit (``MPIBackend``'s reductions on lattice row plans).
+    """
     for c in range(c0, c1):
-        s = 0.0
-        for i in range(bounds[c] - lo, bounds[c + 1] - lo):
+        s = s0 if c == c0 else 0.0
+        for i in range(max(bounds[c], lo) - lo, min(bounds[c + 1], hi) - lo):
             s += x[i]
-        part[c - c0] = s
+        part[c - p0] = s
 
 
 @jit
-def chunk_partials_rkc(V0, D, F0, F1, h, atol, rtol, bounds, c0, c1, lo, part):
-    """Per-chunk sums of the squared weighted RKC2 error (the formula of ``numba_kernels.rkc_error_sq``)."""
+def span_partials_rkc(V0, D, F0, F1, h, atol, rtol, bounds, c0, c1, lo, hi, s0, part, p0):
+    """:func:`span_partials_sum` of the squared weighted RKC2 error (``numba_kernels.rkc_error_sq``)."""
     for c in range(c0, c1):
-        s = 0.0
-        for i in range(bounds[c] - lo, bounds[c + 1] - lo):
+        s = s0 if c == c0 else 0.0
+        for i in range(max(bounds[c], lo) - lo, min(bounds[c + 1], hi) - lo):
             est = (-12.0 * D[i] + 6.0 * h * (F0[i] + F1[i])) / 15.0
             w = atol + rtol * max(abs(V0[i]), abs(V0[i] + D[i]))
             r = est / w
             s += r * r
-        part[c - c0] = s
+        part[c - p0] = s
+
+
+def chunk_partials_sum(x, bounds, c0, c1, lo, part):
+    """part[c - c0] = sequential sum of the whole chunk c (global bounds; x holds bridges lo.. locally)."""
+    span_partials_sum(x, bounds, c0, c1, lo, bounds[c1], 0.0, part, c0)
+
+
+def chunk_partials_rkc(V0, D, F0, F1, h, atol, rtol, bounds, c0, c1, lo, part):
+    """Per-chunk sums of the squared weighted RKC2 error over whole chunks c0..c1-1."""
+    span_partials_rkc(V0, D, F0, F1, h, atol, rtol, bounds, c0, c1, lo, bounds[c1], 0.0, part, c0)
 
 
 @jit
