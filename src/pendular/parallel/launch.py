@@ -145,7 +145,7 @@ class Ranks:
 
         self.n_global = int(net.n_bridges)
         self.plan = make_plan(net, self.size, self.rank, ghosts=(self.model == "network"),
-                              root_share=self.root_share)
+                              root_share=self.root_share, lattice_rows=True)
         self.net = LocalNetwork(self.plan, net)
         self.counts = [int(c) for c in self.comm.allgather(self.plan.n_own)]
         self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]

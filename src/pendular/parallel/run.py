@@ -149,7 +149,7 @@ def integrate(net, tab, params, V, *, times, model="network", integrator="rkc", 
         from pendular.parallel.decompose import LocalNetwork, make_plan
 
         plan = make_plan(net, comm.Get_size(), comm.Get_rank(), ghosts=(model == "network"),
-                         pad_pow2=pad_pow2)
+                         pad_pow2=pad_pow2, lattice_rows=True)
         lnet = LocalNetwork(plan, net)
         Vl = V[plan.bridges]
         if plan.n_array > Vl.size:    # padding: any volume the table takes (never read)
