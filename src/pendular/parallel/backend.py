@@ -117,23 +117,29 @@ class MPIBackend:
         self._fresh = 0           # address of the array whose ghosts were filled by the last trial
         self.stats = {"halo_exchanges": 0, "halo_bytes_sent": 0, "halo_s": 0.0, "reductions": 0,
                       "reduce_s": 0.0, "local_units_inexact": 0}
-        if profile:     # wall time of every protocol call (its halo and reductions included)
+        self._cpu = bool(profile)
+        if profile:     # wall and CPU time of every protocol call (its halo and reductions included)
+            self.stats["halo_cpu_s"] = 0.0
+            self.stats["reduce_cpu_s"] = 0.0
             for name in self.PROFILED:
                 self.stats[f"{name}_s"] = 0.0
+                self.stats[f"{name}_cpu_s"] = 0.0
                 self.stats[f"{name}_n"] = 0
                 setattr(self, name, self._timed(name, getattr(self, name)))
 
     def _timed(self, name, fn):
-        key_s, key_n = f"{name}_s", f"{name}_n"
+        key_s, key_c, key_n = f"{name}_s", f"{name}_cpu_s", f"{name}_n"
         stats = self
 
         def timed(*args, **kw):
             t = time.perf_counter()
+            c = time.process_time()
             try:
                 return fn(*args, **kw)
             finally:
                 st = stats.stats
                 st[key_s] = st.get(key_s, 0.0) + time.perf_counter() - t
+                st[key_c] = st.get(key_c, 0.0) + time.process_time() - c
                 st[key_n] = st.get(key_n, 0) + 1
 
         timed.__doc__ = fn.__doc__
@@ -149,12 +155,13 @@ class MPIBackend:
         MPI = self.MPI
         self._key[0] = _NOFAIL if bad < 0 else (int(self.plan.own_lo + bad) * 8 + int(code))
         t = time.perf_counter()
+        c = time.process_time() if self._cpu else None
         req = self.comm.Iallreduce(self._key, self._gkey, op=MPI.MIN)
         if P is not None:
             self.exchange(P, [req])
         else:
             req.Wait()
-        self._count_reduce(t)
+        self._count_reduce(t, c)
         key = int(self._gkey[0])
         if key == _NOFAIL:
             self.last_failure = (-1, 0)
@@ -164,9 +171,11 @@ class MPIBackend:
         p = self.plan
         return (p.own.start + (g - p.own_lo) if p.own_lo <= g < p.own_hi else p.own.start), int(code)
 
-    def _count_reduce(self, t):
+    def _count_reduce(self, t, c=None):
         self.stats["reductions"] += 1
         self.stats["reduce_s"] += time.perf_counter() - t
+        if c is not None:
+            self.stats["reduce_cpu_s"] += time.process_time() - c
 
     def _global_partials(self, kernel, *args):
         """The serial chunked sum: ``kernel(*args, bounds, c0, c1, lo, hi, s0, part, p0)`` over this
@@ -176,8 +185,8 @@ class MPIBackend:
         b, lo, hi = p.bounds, p.own_lo, p.own_hi
         c0, c1 = p.chunks
         part = self.part
-        t = time.perf_counter()
         req = None
+        wait = 0.0
         last = c1 - 1
         if self.cut_out and (last > c0 or not self.cut_in):
             # the cut chunk at the top first (from 0.0), so the rank above waits least for it
@@ -188,16 +197,20 @@ class MPIBackend:
         if e > a:
             kernel(*args, b, a, e, lo, hi, 0.0, part, c0)
         if self.cut_in:
+            t = time.perf_counter()
             self.comm.Recv(self._carry, source=p.rank - 1, tag=15)
+            wait = time.perf_counter() - t
             kernel(*args, b, c0, c0 + 1, lo, hi, float(self._carry[0]), part, c0)
             if self.cut_out and last == c0:          # a chunk over this whole rank: pass it on
                 self.comm.Send(part[0:1], dest=p.rank + 1, tag=15)
+        t = time.perf_counter() - wait
+        c = time.process_time() if self._cpu else None
         if req is not None:
             req.Wait()
         D = self.MPI.DOUBLE
         f0, f1 = self.fin
         self.comm.Allgatherv([part[f0 - c0:f1 - c0], D], [self.allpart, self.counts, self.displs, D])
-        self._count_reduce(t)
+        self._count_reduce(t, c)
         return float(red.combine(self.allpart))
 
     #: False: the integrators divide global sums by ``network.n_global`` (TransportProblem.n_global),
@@ -218,6 +231,7 @@ class MPIBackend:
         ``reqs``: requests already started (waited for with the halo's).
         """
         t = time.perf_counter()
+        c = time.process_time() if self._cpu else 0.0
         reqs = [] if reqs is None else list(reqs)
         for q, buf in self.rbuf.items():
             reqs.append(self.comm.Irecv(buf, source=q, tag=14))
@@ -232,6 +246,8 @@ class MPIBackend:
         self._fresh = P.ctypes.data
         self.stats["halo_exchanges"] += 1
         self.stats["halo_s"] += time.perf_counter() - t
+        if self._cpu:
+            self.stats["halo_cpu_s"] += time.process_time() - c
 
     def global_total(self, x) -> float:
         """The serial chunked sum of the global array whose owned slice ``x[own]`` this rank holds."""
@@ -340,8 +356,9 @@ class MPIBackend:
         v, bad, code = self.local.stiffness(model, tab, net_o, V0[o], beta[o], theta[o],
                                             theta_r, theta_a, P0[o], rel, fast=fast)
         t = time.perf_counter()
+        c = time.process_time() if self._cpu else None
         v = float(self.comm.allreduce(float(v), op=self.MPI.MAX))
-        self._count_reduce(t)
+        self._count_reduce(t, c)
         bad, code = self._fail(bad, code)
         return v, bad, code
 
