@@ -204,7 +204,8 @@ class Plan:
 
     @property
     def n_ghost(self) -> int:
-        return self.n_local - self.n_own
+        """Ghost bridges (filled by the halo; a row plan's window holds more slots, never read)."""
+        return self.n_local - self.n_own if self.need is None else int(self.need.size)
 
     def halo_doubles(self) -> tuple[int, int]:
         """(received, sent) float64 values per halo exchange on this rank."""
