@@ -5,7 +5,10 @@ The serial sums (``numba_kernels.chunked_sum``, ``rkc_error_sq``) split the n br
 the chunk partials in chunk order. A rank owns whole chunks (``decompose.make_plans``), so
 it computes those partials exactly as the serial kernel does; an ``Allgatherv`` puts the
 64 partials of all ranks in chunk order on every rank, and the same sequential
-combination gives the serial result bit for bit, for every rank count up to 64.
+combination gives the serial result bit for bit, for every rank count up to 64. On lattice
+row plans a rank boundary may cut a chunk: the lower rank's running sum of its part is sent
+on and the upper rank sums its part on from it (``span_partials_*``, ``MPIBackend``), which
+is the same sequential sum.
 
 What the serial code would have to change for more than 64 ranks (proposal, docs/mpi.md):
 chunks of a fixed *size* (e.g. 2^15 bridges) instead of a fixed *count*, so that there are
