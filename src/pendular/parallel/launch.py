@@ -155,7 +155,7 @@ class Ranks:
         #: the communicator of the decomposition (the state's gathers, the backend, the events)
         self.dcomm = self.MPI.COMM_SELF if self.replicated else self.comm
         self.plan = make_plan(net, self.dcomm.Get_size(), self.dcomm.Get_rank(), ghosts=(self.model == "network"),
-                              root_share=self.root_share)
+                              root_share=self.root_share, lattice_rows=True)
         self.net = LocalNetwork(self.plan, net)
         self.counts = [int(c) for c in self.dcomm.allgather(self.plan.n_own)]
         self.displs = [int(d) for d in np.concatenate([[0], np.cumsum(self.counts)[:-1]])]
