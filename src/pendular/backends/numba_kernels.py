@@ -690,6 +690,17 @@ def _wrap_down(x, L):
     return x - 1 if x > 0 else L - 1
 
 
+@jit
+def _lattice_sum_row(L, P, Sigma, row, rx, ry):
+    """Sigma of the L beads row..row+L-1: own +x/+y/+z bridges, then the -x (first bead rx),
+    -y (ry) and -z bridges. The one row body of the serial and the rank-local bead sums."""
+    for z in range(L):
+        c = row + z
+        zm = _wrap_down(z, L)
+        Sigma[c] = ((P[3 * c] + P[3 * c + 1] + P[3 * c + 2])
+                    + (P[3 * (rx + z)] + P[3 * (ry + z) + 1] + P[3 * (row + zm) + 2]))
+
+
 @pjit
 def lattice_bead_sums(L, P, Sigma):
     """Sigma[c] = sum of P over the 6 bridges of bead c (own +x/+y/+z, then -x, -y, -z). (L^3,)."""
@@ -698,14 +709,7 @@ def lattice_bead_sums(L, P, Sigma):
         xm = _wrap_down(x, L)
         for y in range(L):
             ym = _wrap_down(y, L)
-            row = x * L2 + y * L
-            rx = xm * L2 + y * L
-            ry = x * L2 + ym * L
-            for z in range(L):
-                c = row + z
-                zm = _wrap_down(z, L)
-                Sigma[c] = ((P[3 * c] + P[3 * c + 1] + P[3 * c + 2])
-                            + (P[3 * (rx + z)] + P[3 * (ry + z) + 1] + P[3 * (row + zm) + 2]))
+            _lattice_sum_row(L, P, Sigma, x * L2 + y * L, xm * L2 + y * L, x * L2 + ym * L)
 
 
 @jit
@@ -755,6 +759,37 @@ def lattice_rhs(L, C, P, Sigma, F):
     return -1, FAIL_NONE
 
 
+@jit
+def _lattice_stage_trial_row(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev, Dcur, F0,
+                             mu, nu, mut, gt, h, row, rx, ry, vb, wf, wi):
+    """The RKC stage and the blocked fast trial of the 3 L bridges of one z row (first bead
+    ``row``, its +x / +y rows ``rx`` / ``ry``); returns the number of new volumes outside the
+    fast law. The one row body of the serial and the rank-local fused stage."""
+    # first the stage update (streams), then the trial over the same bridges while they are
+    # in L1, as a block (fastpath.fast_pressure_block: its split loops vectorise the square
+    # roots and the sigma division). The range check of the new volumes rides on the stage
+    # loop (a separate pass cost ~8 % of the stage at L = 100).
+    out = 0
+    for z in range(L):
+        i = 3 * (row + z)
+        f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
+        d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
+        d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
+        d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
+        Dcur[i] = d0
+        Dcur[i + 1] = d1
+        Dcur[i + 2] = d2
+        v0 = V0[i] + d0
+        v1 = V0[i + 1] + d1
+        v2 = V0[i + 2] + d2
+        vb[3 * z] = v0
+        vb[3 * z + 1] = v1
+        vb[3 * z + 2] = v2
+        out += outside(v0, V_max) + outside(v1, V_max) + outside(v2, V_max)
+    fast_pressure_block(G, Tp, inv_hu, inv_hs, V_max, 3 * L, vb, beta, 3 * row, P, 3 * row, wf, wi)
+    return out
+
+
 @pjit
 def _lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev, Dcur, F0, mu,
                          nu, mut, gt, h):
@@ -767,32 +802,10 @@ def _lattice_stage_trial(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma,
         vb = np.empty(3 * L)
         wf, wi = pressure_work(3 * L)
         for r in range(x * L, (x + 1) * L):
-            # one z row of beads (x, y) = divmod(r, L) and its 3 L contiguous bridges: first
-            # the stage update (streams), then the trial over the same bridges while they are
-            # in L1, as a block (fastpath.fast_pressure_block: its split loops vectorise the
-            # square roots and the sigma division). The range check of the new volumes rides
-            # on the stage loop (a separate pass cost ~8 % of the stage at L = 100).
             row, rx, ry = _lattice_row(r, L)
-            out = 0
-            for z in range(L):
-                i = 3 * (row + z)
-                f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
-                d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
-                d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
-                d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
-                Dcur[i] = d0
-                Dcur[i + 1] = d1
-                Dcur[i + 2] = d2
-                v0 = V0[i] + d0
-                v1 = V0[i + 1] + d1
-                v2 = V0[i + 2] + d2
-                vb[3 * z] = v0
-                vb[3 * z + 1] = v1
-                vb[3 * z + 2] = v2
-                out += outside(v0, V_max) + outside(v1, V_max) + outside(v2, V_max)
-            slow[r] = out
-            fast_pressure_block(G, Tp, inv_hu, inv_hs, V_max, 3 * L, vb, beta, 3 * row, P, 3 * row,
-                                wf, wi)
+            slow[r] = _lattice_stage_trial_row(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma,
+                                               Dprev, Dcur, F0, mu, nu, mut, gt, h, row, rx, ry, vb,
+                                               wf, wi)
     return slow
 
 

@@ -15,7 +15,7 @@ from numba import prange
 from pendular._jit import jit, pjit
 from pendular.backends import numba_kernels as k
 from pendular.backends.protocol import FAIL_NONE, FAIL_NONFINITE
-from pendular.bridge.fastpath import fast_pressure, fast_pressure_block, outside, pressure_work
+from pendular.bridge.fastpath import fast_pressure, outside, pressure_work
 
 __all__ = ["stage_trial_fast_own", "lattice_sums_rows", "lattice_rhs_rows", "lattice_stage_trial_rows",
            "sum_row", "stage_trial_row"]
@@ -88,42 +88,9 @@ def _rows_down(r, L, pmap):
             _local_bead(x * L2 + k._wrap_down(y, L) * L, L2, pmap))
 
 
-@jit
-def sum_row(L, P, Sigma, row, rx, ry):
-    """Sigma of the L beads row..row+L-1: own +x/+y/+z bridges, then the -x (row rx), -y (row ry)
-    and -z bridges, in ``numba_kernels.lattice_bead_sums``' grouping."""
-    for z in range(L):
-        c = row + z
-        zm = k._wrap_down(z, L)
-        Sigma[c] = ((P[3 * c] + P[3 * c + 1] + P[3 * c + 2])
-                    + (P[3 * (rx + z)] + P[3 * (ry + z) + 1] + P[3 * (row + zm) + 2]))
-
-
-@jit
-def stage_trial_row(G, Tp, inv_hu, inv_hs, V_max, L, C, V0, beta, P, Sigma, Dprev, Dcur, F0, mu, nu,
-                    mut, gt, h, row, rx, ry, vb, wf, wi):
-    """The RKC stage and the blocked fast trial of the 3 L bridges of one z row (first bead
-    ``row``, its +x / +y rows ``rx`` / ``ry``), as ``numba_kernels._lattice_stage_trial`` does
-    per row; returns the number of new volumes outside the fast law."""
-    out = 0
-    for z in range(L):
-        i = 3 * (row + z)
-        f0, f1, f2 = k._lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
-        d0 = mu * Dprev[i] + nu * Dcur[i] + h * (mut * f0 + gt * F0[i])
-        d1 = mu * Dprev[i + 1] + nu * Dcur[i + 1] + h * (mut * f1 + gt * F0[i + 1])
-        d2 = mu * Dprev[i + 2] + nu * Dcur[i + 2] + h * (mut * f2 + gt * F0[i + 2])
-        Dcur[i] = d0
-        Dcur[i + 1] = d1
-        Dcur[i + 2] = d2
-        v0 = V0[i] + d0
-        v1 = V0[i + 1] + d1
-        v2 = V0[i + 2] + d2
-        vb[3 * z] = v0
-        vb[3 * z + 1] = v1
-        vb[3 * z + 2] = v2
-        out += outside(v0, V_max) + outside(v1, V_max) + outside(v2, V_max)
-    fast_pressure_block(G, Tp, inv_hu, inv_hs, V_max, 3 * L, vb, beta, 3 * row, P, 3 * row, wf, wi)
-    return out
+# the row bodies are the serial kernels' own (one loop body for both)
+sum_row = k._lattice_sum_row
+stage_trial_row = k._lattice_stage_trial_row
 
 
 @pjit
