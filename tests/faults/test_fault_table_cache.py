@@ -145,7 +145,11 @@ def test_log_callback_gets_the_line_instead_of_a_warning(cache, fake_build):
         get(log=lines.append)
     # the problem, then the notice of the build that replaces the file
     assert len(lines) == 2 and "is empty; rebuilding it" in lines[0], lines
-    assert lines[1] == f"pendular: building the bridge table once (about 2 min); it will be cached at {cache}"
+    from pendular.bridge.tables.cache import build_minutes
+
+    minutes = build_minutes(tiny_spec())     # the estimate's own formula (re-fitted in session 9: 1 min here)
+    assert minutes >= 1
+    assert lines[1] == f"pendular: building the bridge table once (about {minutes} min); it will be cached at {cache}"
 
 
 def test_load_table_raises_one_line_domain_error(cache, fake_build):
