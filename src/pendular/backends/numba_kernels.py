@@ -735,6 +735,22 @@ def _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L):
             C * ((sa - 6.0 * p2) + (Sigma[row + _wrap_up(z, L)] - 6.0 * p2)))
 
 
+@jit
+def _lattice_rhs_row(L, C, P, Sigma, F, row, rx, ry):
+    """F of the 3 L bridges of one z row (first bead ``row``, its +x / +y rows ``rx`` / ``ry``);
+    returns the number of its beads with a non-finite flux. The one row body of the serial and
+    the rank-local rhs."""
+    bad = 0
+    for z in range(L):
+        i = 3 * (row + z)
+        f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
+        F[i] = f0
+        F[i + 1] = f1
+        F[i + 2] = f2
+        bad += 0 if np.isfinite(f0 + f1 + f2) else 1
+    return bad
+
+
 @pjit
 def lattice_rhs(L, C, P, Sigma, F):
     """F = dV/dt = C (Sigma_a - 6 P_i) + C (Sigma_b - 6 P_i) on the lattice; returns (bad, code)."""
@@ -742,15 +758,7 @@ def lattice_rhs(L, C, P, Sigma, F):
     flag = np.zeros(L2, np.int64)
     for r in prange(L2):
         row, rx, ry = _lattice_row(r, L)
-        bad = 0
-        for z in range(L):
-            i = 3 * (row + z)
-            f0, f1, f2 = _lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
-            F[i] = f0
-            F[i + 1] = f1
-            F[i + 2] = f2
-            bad += 0 if np.isfinite(f0 + f1 + f2) else 1
-        flag[r] = bad
+        flag[r] = _lattice_rhs_row(L, C, P, Sigma, F, row, rx, ry)
     for r in range(L2):
         if flag[r] != 0:
             for j in range(3 * r * L, 3 * (r + 1) * L):    # the first non-finite flux of that row

@@ -108,15 +108,7 @@ def lattice_rhs_rows(L, pmap, r0, r1, C, P, Sigma, F):
     flag = np.zeros(max(nr, 1), np.int64)
     for j in prange(nr):
         row, rx, ry = _rows_up(r0 + j, L, pmap)
-        bad = 0
-        for z in range(L):
-            i = 3 * (row + z)
-            f0, f1, f2 = k._lattice_fluxes(C, P, Sigma, row, rx, ry, z, L)
-            F[i] = f0
-            F[i + 1] = f1
-            F[i + 2] = f2
-            bad += 0 if np.isfinite(f0 + f1 + f2) else 1
-        flag[j] = bad
+        flag[j] = k._lattice_rhs_row(L, C, P, Sigma, F, row, rx, ry)
     for j in range(nr):
         if flag[j] != 0:
             row, _, _ = _rows_up(r0 + j, L, pmap)
